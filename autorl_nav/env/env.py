@@ -1,0 +1,148 @@
+"""NavEnv: the JAX core of both tasks, for one robot and one episode (vmap at the call site)."""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from autorl_nav.env.config import EnvConfig, EnvParams, reward_terms
+from autorl_nav.env.state import EnvState, Scenario
+from autorl_nav.env.tasks import path_following, point_to_point
+from autorl_nav.sim.grid import World
+from autorl_nav.sim.lidar import beam_angles, cast_rays, obstacle_distance
+from autorl_nav.sim.robot import clip_action, unicycle_step
+
+_TASKS: dict[str, ModuleType] = {"p2p": point_to_point, "pf": path_following}
+
+
+class StepInfo(NamedTuple):
+    """Per-step diagnostics; `terms` holds every reward term unweighted (logged as reward/<term>)."""
+
+    terms: dict  # name -> () float32
+    collision: jax.Array  # () bool: this step's move hit an obstacle
+    goal_reached: jax.Array  # () bool: the training goal condition (d_P2P / last waypoint)
+    objective: jax.Array  # () float32 true objective so far (P2P: success indicator, PF: waypoint fraction)
+    success: jax.Array  # () bool: evaluation success so far, without collision
+    clearance: jax.Array  # () gap between the robot's disc and the nearest obstacle [m]
+
+
+class NavEnv:
+    """Final class: holds the static config only; every method is pure and jit/vmap-friendly."""
+
+    def __init__(self, cfg: EnvConfig):
+        self.cfg = cfg
+        self.task = _TASKS[cfg.task]
+        self.terms = reward_terms(cfg.task)
+        self._angles = jnp.asarray(beam_angles(cfg.n_beams, cfg.fov))
+
+    # --- episodes -------------------------------------------------------------------------------------
+    def sample_scenario(self, key: jax.Array, params: EnvParams, world: World) -> Scenario:
+        """A random start and target in the world (P2P goal or PF pooled path)."""
+        return self.task.sample_scenario(key, self.cfg, params, world)
+
+    def reset(self, key: jax.Array, params: EnvParams, world: World) -> tuple[EnvState, jax.Array]:
+        """(state, obs (obs_dim,)) of a new random episode."""
+        k_scn, k_obs = jax.random.split(key)
+        return self.reset_to(k_obs, params, world, self.sample_scenario(k_scn, params, world))
+
+    def reset_to(self, key: jax.Array, params: EnvParams, world: World, scenario: Scenario) -> tuple[EnvState, jax.Array]:
+        """(state, obs) of an episode from a given scenario (fixed evaluation episodes)."""
+        state = self._start(params, scenario)
+        frame = self.frame(key, state, params, world)
+        state = state._replace(frames=jnp.tile(frame, (self.cfg.history, 1)))
+        return state, self.observation(state)
+
+    def _start(self, params: EnvParams, scenario: Scenario) -> EnvState:
+        """State at a scenario's start, before its first observation frame."""
+        return EnvState(
+            pose=scenario.pose.astype(jnp.float32),
+            velocity=jnp.zeros(2),
+            task=self.task.init(self.cfg, params, scenario),
+            frames=jnp.zeros((self.cfg.history, self.cfg.frame_dim)),
+            t=jnp.int32(0),
+            collided=jnp.bool_(False),
+            done=jnp.bool_(False),
+        )
+
+    def step(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams, world: World):
+        """(state, obs, reward, terminated, truncated, info) after applying action (2,) (v [m/s], omega [rad/s])."""
+        k_move, k_obs = jax.random.split(key)
+        state, reward, terminated, truncated, info = self._move(k_move, state, action, params, world)
+        state = self._push_frame(state, self.frame(k_obs, state, params, world), reset=jnp.bool_(False))
+        return state, self.observation(state), reward, terminated, truncated, info
+
+    def autoreset_step(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams, world: World):
+        """Like step, but a state whose episode ended at the last step starts a new random episode instead,
+        returning its first observation with reward 0 and no termination (Gymnasium's next-step autoreset).
+        The lidar is cast once per call either way."""
+        k_move, k_scn, k_obs = jax.random.split(key, 3)
+        moved, reward, terminated, truncated, info = self._move(k_move, state, action, params, world)
+        fresh = self._start(params, self.sample_scenario(k_scn, params, world))
+        reset = state.done
+        nxt = jax.tree.map(lambda a, b: jnp.where(reset, a, b), fresh, moved)
+        nxt = self._push_frame(nxt, self.frame(k_obs, nxt, params, world), reset=reset)
+        zero = jnp.bool_(False)
+        info = jax.tree.map(lambda a: jnp.where(reset, jnp.zeros_like(a), a), info)
+        return (nxt, self.observation(nxt), jnp.where(reset, 0.0, reward), jnp.where(reset, zero, terminated),
+                jnp.where(reset, zero, truncated), info)
+
+    # --- dynamics ------------------------------------------------------------------------------------
+    def _move(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams, world: World):
+        """Drive one control period, check collisions, score the task: (state, reward, term, trunc, info)."""
+        cfg = self.cfg
+        act = clip_action(jnp.asarray(action, jnp.float32), cfg.v_min, cfg.v_max, cfg.w_max)
+        noise = jax.random.normal(key, (2,)) * jnp.stack([params.sigma_v, params.sigma_omega])
+        executed = act + noise
+        pose = unicycle_step(state.pose, executed[0], executed[1], cfg.dt)
+        mid = unicycle_step(state.pose, executed[0], executed[1], cfg.dt / 2)
+        hit = (obstacle_distance(world, pose[:2]) < cfg.robot_radius) | (obstacle_distance(world, mid[:2]) < cfg.robot_radius)
+        pose = jnp.where(hit, state.pose, pose)  # a colliding move is not executed
+        velocity = jnp.where(hit, jnp.zeros(2), executed)
+        gap = jnp.maximum(obstacle_distance(world, pose[:2]) - cfg.robot_radius, 0.0)
+        task, terms, goal, objective, success = self.task.update(cfg, params, state.task, pose, act, gap, hit)
+        reward = jnp.dot(params.reward, jnp.stack([terms[k] for k in self.terms]))
+        collided = state.collided | hit
+        t = state.t + 1
+        terminated = goal | (hit & params.collision_ends_episode)
+        truncated = (t >= params.max_steps) & ~terminated
+        info = StepInfo(terms=terms, collision=hit, goal_reached=goal, objective=objective,
+                        success=success & ~collided, clearance=gap)
+        state = state._replace(pose=pose, velocity=velocity, task=task, t=t, collided=collided,
+                               done=terminated | truncated)
+        return state, reward, terminated, truncated, info
+
+    # --- observation ---------------------------------------------------------------------------------
+    def frame(self, key: jax.Array, state: EnvState, params: EnvParams, world: World) -> jax.Array:
+        """(frame_dim,) noisy lidar ranges [m] then the goal observation from a noisy pose estimate."""
+        k_lidar, k_loc = jax.random.split(key)
+        ranges = self.lidar(state, world)
+        ranges = ranges + params.sigma_lidar * jax.random.normal(k_lidar, ranges.shape)
+        ranges = jnp.clip(ranges, 0.0, self.cfg.max_range)
+        est = state.pose.at[:2].add(params.sigma_localize * jax.random.normal(k_loc, (2,)))
+        return jnp.concatenate([ranges, self.task.observe_goal(self.cfg, state.task, est)])
+
+    def lidar(self, state: EnvState, world: World) -> jax.Array:
+        """(n_beams,) noise-free ranges [m] from the true pose."""
+        return cast_rays(world, state.pose[:2], state.pose[2] + self._angles, self.cfg.max_range, self.cfg.lidar_iters)
+
+    def _push_frame(self, state: EnvState, frame: jax.Array, reset: jax.Array) -> EnvState:
+        """Append a frame to the history (or fill the history with it at a reset)."""
+        shifted = jnp.concatenate([state.frames[1:], frame[None]])
+        return state._replace(frames=jnp.where(reset, jnp.tile(frame, (self.cfg.history, 1)), shifted))
+
+    def observation(self, state: EnvState) -> jax.Array:
+        """(obs_dim,) flat stacked frames, oldest first."""
+        return state.frames.reshape(-1)
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(obs_dim,) low and high bounds of the observation."""
+        lidar_lo, lidar_hi = np.zeros(self.cfg.n_beams), np.full(self.cfg.n_beams, self.cfg.max_range)
+        goal_lo = np.tile([0.0, -np.pi], self.cfg.goal_dim // 2)
+        goal_hi = np.tile([np.inf, np.pi], self.cfg.goal_dim // 2)
+        lo = np.tile(np.concatenate([lidar_lo, goal_lo]), self.cfg.history).astype(np.float32)
+        hi = np.tile(np.concatenate([lidar_hi, goal_hi]), self.cfg.history).astype(np.float32)
+        return lo, hi

@@ -1,0 +1,29 @@
+"""Helpers the tasks share: sampling free positions and polar target observations."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from autorl_nav.sim.grid import World
+from autorl_nav.sim.robot import wrap_angle
+
+
+def sample_free_points(key: jax.Array, world: World, n: int) -> jax.Array:
+    """(n, 2) uniform random points [m] inside cells of the start region (the robot's disc fits anywhere there)."""
+    k_cell, k_jit = jax.random.split(key)
+    w = world.sector_dist.shape[2]
+    idx = world.free_cells[jax.random.randint(k_cell, (n,), 0, world.free_cells.shape[0])]
+    cells = jnp.stack([idx % w, idx // w], -1).astype(jnp.float32)
+    return world.origin + (cells + jax.random.uniform(k_jit, (n, 2))) * world.resolution
+
+
+def polar(targets: jax.Array, pose: jax.Array) -> jax.Array:
+    """(K, 2) (distance [m], bearing [rad]) of targets (K, 2) [m] seen from pose (3,) [m, m, rad]."""
+    rel = targets - pose[:2]
+    return jnp.stack([jnp.hypot(rel[:, 0], rel[:, 1]), wrap_angle(jnp.arctan2(rel[:, 1], rel[:, 0]) - pose[2])], -1)
+
+
+def random_heading(key: jax.Array) -> jax.Array:
+    """() uniform heading in [-pi, pi) [rad]."""
+    return jax.random.uniform(key, (), minval=-jnp.pi, maxval=jnp.pi)

@@ -1,0 +1,59 @@
+"""Point to point (P2P): reach a goal 5-10 m away without collision (paper, Section III)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from autorl_nav.env.config import EnvConfig, EnvParams
+from autorl_nav.env.state import P2PState, Scenario
+from autorl_nav.env.tasks.base import polar, random_heading, sample_free_points
+from autorl_nav.sim.grid import World
+
+GOAL_CANDIDATES = 16  # goal positions drawn per reset; the first at a valid distance is taken
+
+
+def sample_scenario(key: jax.Array, cfg: EnvConfig, params: EnvParams, world: World) -> Scenario:
+    """A start pose and a goal in the start region with goal_min_dist <= |goal - start| <= goal_max_dist."""
+    k_start, k_goal, k_head = jax.random.split(key, 3)
+    start = sample_free_points(k_start, world, 1)[0]
+    cands = sample_free_points(k_goal, world, GOAL_CANDIDATES)
+    dist = jnp.linalg.norm(cands - start, axis=-1)
+    ok = (dist >= params.goal_min_dist) & (dist <= params.goal_max_dist)
+    mid = 0.5 * (params.goal_min_dist + params.goal_max_dist)
+    pick = jnp.where(ok.any(), jnp.argmax(ok), jnp.argmin(jnp.abs(dist - mid)))
+    goal = cands[pick]
+    pose = jnp.concatenate([start, random_heading(k_head)[None]])
+    path = jnp.zeros((world.paths.shape[1], 2)).at[:].set(goal)
+    return Scenario(pose=pose, goal=goal, path=path.at[0].set(start), path_len=jnp.int32(2))
+
+
+def init(cfg: EnvConfig, params: EnvParams, scenario: Scenario) -> P2PState:
+    """Task state at the start pose."""
+    dist = jnp.linalg.norm(scenario.goal - scenario.pose[:2])
+    return P2PState(goal=scenario.goal, remaining=dist, reached_eval=dist <= params.eval_goal_radius)
+
+
+def update(cfg: EnvConfig, params: EnvParams, ts: P2PState, pose: jax.Array, action: jax.Array,
+           gap: jax.Array, collided: jax.Array) -> tuple[P2PState, dict, jax.Array, jax.Array, jax.Array]:
+    """(task state, unweighted reward terms, goal reached, true objective, success) after a step to pose."""
+    dist = jnp.linalg.norm(ts.goal - pose[:2])
+    reached = dist <= params.goal_radius
+    reached_eval = ts.reached_eval | ((dist <= params.eval_goal_radius) & ~collided)
+    terms = {
+        "step": jnp.float32(1.0),
+        "goal_dist": -dist,
+        "collision": collided.astype(jnp.float32),
+        "turning": -jnp.abs(action[1]),
+        "clearance": gap,
+        "goal": reached.astype(jnp.float32),
+        "progress": ts.remaining - dist,
+    }
+    ts = P2PState(goal=ts.goal, remaining=dist, reached_eval=reached_eval)
+    objective = reached_eval.astype(jnp.float32)
+    return ts, terms, reached, objective, reached_eval
+
+
+def observe_goal(cfg: EnvConfig, ts: P2PState, pose_est: jax.Array) -> jax.Array:
+    """(2,) goal (distance [m], bearing [rad]) from the estimated pose."""
+    return polar(ts.goal[None], pose_est)[0]

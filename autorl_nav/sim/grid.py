@@ -1,0 +1,158 @@
+"""The World pytree: what the JAX simulator needs from a map, precomputed in NumPy before jit."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy import ndimage
+
+from autorl_nav.sim.maps import MapError, OccupancyMap
+from autorl_nav.sim.sectors import sector_distance_fields
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Static settings of the precomputation (they set array shapes or change the map's meaning)."""
+
+    robot_radius: float = 0.15  # [m] the free region keeps the robot's disc off obstacles
+    sectors: int = 32  # ray direction sectors of the lidar's skip fields
+    sector_reach_cells: int = 40  # how far the skip fields look for obstacles [cells]
+    n_paths: int = 64  # guidance paths kept for path following and pedestrians
+    path_min_m: float = 5.0  # [m] Euclidean start-goal distance of pooled paths
+    path_max_m: float = 20.0  # [m]
+    max_path_vertices: int = 48  # padded vertex count of a pooled path
+    seed: int = 0  # seed of the path pool
+
+    def __post_init__(self) -> None:
+        """Reject values out of range, naming the field."""
+        checks = {
+            "robot_radius": self.robot_radius > 0,
+            "sectors": self.sectors >= 4,
+            "sector_reach_cells": 2 <= self.sector_reach_cells <= 200,
+            "n_paths": self.n_paths >= 1,
+            "path_min_m": 0 < self.path_min_m <= self.path_max_m,
+            "max_path_vertices": self.max_path_vertices >= 2,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"WorldConfig.{name} out of range: {getattr(self, name)!r}")
+
+
+class World(NamedTuple):
+    """A building as arrays; the grid frame has cell (0, 0) at `origin`, x along columns, y along rows."""
+
+    sector_dist: jax.Array  # (K, H, W) uint8: safe ray travel from each cell per direction sector [cells]; 255 = obstacle
+    nearest: jax.Array  # (H, W, 2) int16: (iy, ix) of the obstacle cell nearest to each cell centre
+    free_cells: jax.Array  # (N,) int32: flat indices iy * W + ix of the cells where robots may start
+    paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex
+    path_lengths: jax.Array  # (P,) int32: vertex count of each path
+    resolution: jax.Array  # () float32 [m / cell]
+    origin: jax.Array  # (2,) float32: world position of the lower-left corner of cell (0, 0) [m]
+
+
+@dataclass(frozen=True, eq=False)
+class MapGeometry:
+    """NumPy side of a built world, for planners, rendering and references."""
+
+    occupied: np.ndarray  # (H, W) bool, border ring closed
+    clearance_m: np.ndarray  # (H, W) float32: distance from each cell centre to the nearest obstacle square [m]
+    region: np.ndarray  # (H, W) bool: largest connected set of cells where the robot's disc fits
+    resolution: float  # [m / cell]
+    origin: tuple[float, float]  # [m]
+    name: str
+
+
+def map_geometry(occ_map: OccupancyMap, robot_radius: float) -> MapGeometry:
+    """Close the border, measure clearance and keep the largest region where the robot fits."""
+    occupied = np.pad(occ_map.occupied, 1, constant_values=True)
+    res = occ_map.resolution
+    origin = (occ_map.origin[0] - res, occ_map.origin[1] - res)
+    if occupied.all():
+        raise MapError(f"{occ_map.name}: the map has no free cell")
+    _, (iy, ix) = ndimage.distance_transform_edt(~occupied, return_indices=True)
+    clearance = _square_distance(iy, ix, occupied.shape) * res
+    fits = clearance >= robot_radius + res * np.sqrt(0.5)  # any point of the cell keeps the disc clear
+    labels, n = ndimage.label(fits)
+    if n == 0:
+        raise MapError(f"{occ_map.name}: no free space fits a robot of radius {robot_radius} m")
+    sizes = np.bincount(labels.ravel())[1:]
+    region = labels == (1 + int(np.argmax(sizes)))
+    return MapGeometry(occupied, clearance.astype(np.float32), region, res, origin, occ_map.name)
+
+
+def _square_distance(iy: np.ndarray, ix: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Distance from each cell centre to the square of its nearest obstacle cell [cells]."""
+    gy, gx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    dy = np.maximum(np.abs(gy - iy) - 0.5, 0.0)
+    dx = np.maximum(np.abs(gx - ix) - 0.5, 0.0)
+    return np.hypot(dx, dy)
+
+
+def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: tuple[np.ndarray, np.ndarray] | None = None) -> World:
+    """Precompute skip fields, nearest obstacles, the start region and a path pool (cached on disk)."""
+    geo = map_geometry(occ_map, cfg.robot_radius)
+    _, (niy, nix) = ndimage.distance_transform_edt(~geo.occupied, return_indices=True)
+    iso = np.maximum(ndimage.distance_transform_edt(~geo.occupied) - np.sqrt(2.0), 0.0)
+    sectors = _cached(
+        ("sectors", geo.occupied.tobytes(), geo.occupied.shape, cfg.sectors, cfg.sector_reach_cells),
+        lambda: sector_distance_fields(geo.occupied, iso, cfg.sectors, cfg.sector_reach_cells),
+    )
+    if paths is None:
+        paths = pooled_paths(geo, cfg)
+    verts, counts = paths
+    return World(
+        sector_dist=jnp.asarray(sectors),
+        nearest=jnp.asarray(np.stack([niy, nix], -1).astype(np.int16)),
+        free_cells=jnp.asarray(np.flatnonzero(geo.region.ravel()).astype(np.int32)),
+        paths=jnp.asarray(verts, jnp.float32),
+        path_lengths=jnp.asarray(counts, jnp.int32),
+        resolution=jnp.asarray(geo.resolution, jnp.float32),
+        origin=jnp.asarray(geo.origin, jnp.float32),
+    )
+
+
+def pooled_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(P, V, 2) world-frame guidance paths [m] and (P,) vertex counts from the grid planner (cached)."""
+    from autorl_nav.sim.planner import path_pool
+
+    key = ("paths", geo.region.tobytes(), geo.region.shape, geo.resolution, cfg.n_paths, cfg.path_min_m,
+           cfg.path_max_m, cfg.max_path_vertices, cfg.seed)
+    verts, counts = _cached(key, lambda: path_pool(geo.region, geo.clearance_m, geo.resolution, cfg.n_paths,
+                                                    cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices, cfg.seed))
+    return verts + np.asarray(geo.origin, np.float32), counts
+
+
+def cache_dir() -> Path:
+    """Where precomputed map data is kept: $AUTORL_NAV_CACHE, else ~/.cache/autorl_nav."""
+    return Path(os.environ.get("AUTORL_NAV_CACHE", Path.home() / ".cache" / "autorl_nav"))
+
+
+def _cached(key: tuple, compute):
+    """Return compute()'s array(s) from the disk cache, computing and storing them (atomically) on a miss."""
+    digest = hashlib.sha256(repr([k if not isinstance(k, bytes) else hashlib.sha256(k).hexdigest() for k in key]).encode()).hexdigest()[:24]
+    path = cache_dir() / f"{key[0]}-{digest}.npz"
+    try:
+        with np.load(path) as data:
+            arrays = [data[f"a{i}"] for i in range(len(data.files))]
+        return arrays[0] if len(arrays) == 1 else tuple(arrays)
+    except (OSError, ValueError, KeyError):
+        pass
+    value = compute()
+    arrays = value if isinstance(value, tuple) else (value,)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        with os.fdopen(fd, "wb") as f:
+            np.savez_compressed(f, **{f"a{i}": a for i, a in enumerate(arrays)})
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only home still works, just without the cache
+    return value

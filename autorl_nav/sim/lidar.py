@@ -1,0 +1,76 @@
+"""1D lidar: exact grid ray casting, accelerated by the sector skip fields, plus circles (pedestrians)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from autorl_nav.sim.grid import World
+
+_EPS_CELLS = 1e-4  # step just past a cell boundary [cells]
+
+
+def beam_angles(n_beams: int, fov: float) -> np.ndarray:
+    """(n_beams,) beam angles relative to the heading, evenly over the field of view, centred [rad]."""
+    if n_beams == 1:
+        return np.zeros(1, np.float32)
+    return np.linspace(-fov / 2, fov / 2, n_beams, dtype=np.float32)
+
+
+def cast_rays(world: World, xy: jax.Array, angles: jax.Array, max_range: float, iters: int) -> jax.Array:
+    """(N,) range [m] from point xy (2,) [m] along absolute angles (N,) [rad] to the first obstacle cell.
+
+    Each iteration either skips by the sector field's safe distance or, next to obstacles, steps to the
+    next cell boundary (an Amanatides-Woo traversal step), so the result is exact once it converges;
+    a ray that has not converged after `iters` iterations reports the distance reached so far.
+    """
+    sectors, h, w = world.sector_dist.shape
+    table = world.sector_dist.reshape(-1)
+    g = (xy - world.origin) / world.resolution
+    dx, dy = jnp.cos(angles), jnp.sin(angles)
+    sdx = jnp.where(jnp.abs(dx) < 1e-9, 1e-9, dx)
+    sdy = jnp.where(jnp.abs(dy) < 1e-9, 1e-9, dy)
+    wrapped = jnp.mod(angles + jnp.pi, 2 * jnp.pi)
+    base = jnp.clip((wrapped * (sectors / (2 * jnp.pi))).astype(jnp.int32), 0, sectors - 1) * (h * w)
+    t_max = max_range / world.resolution
+    step_x, step_y = (dx > 0).astype(jnp.float32), (dy > 0).astype(jnp.float32)
+
+    def body(_, t):
+        px, py = g[0] + t * dx, g[1] + t * dy
+        cx, cy = jnp.floor(px), jnp.floor(py)
+        ix = jnp.clip(cx.astype(jnp.int32), 0, w - 1)
+        iy = jnp.clip(cy.astype(jnp.int32), 0, h - 1)
+        skip = table[base + iy * w + ix]
+        to_edge = jnp.minimum((cx + step_x - px) / sdx, (cy + step_y - py) / sdy) + _EPS_CELLS
+        advance = jnp.maximum(skip.astype(jnp.float32), to_edge)
+        return jnp.where(skip == 255, t, jnp.minimum(t + advance, t_max))
+
+    t = jax.lax.fori_loop(0, iters, body, jnp.zeros_like(angles))
+    return jnp.minimum(t * world.resolution, max_range)
+
+
+def circle_ranges(xy: jax.Array, angles: jax.Array, centers: jax.Array, radii: jax.Array, active: jax.Array,
+                  max_range: float) -> jax.Array:
+    """(N,) range [m] from xy (2,) along angles (N,) to the nearest active circle (M, 2), (M,) [m]; max_range if none."""
+    u = jnp.stack([jnp.cos(angles), jnp.sin(angles)], -1)  # (N, 2)
+    rel = centers - xy  # (M, 2)
+    b = u @ rel.T  # (N, M) distance along the ray to the closest approach
+    c = jnp.sum(rel * rel, -1) - radii**2  # (M,) > 0 outside the circle
+    disc = b * b - c
+    t = b - jnp.sqrt(jnp.maximum(disc, 0.0))
+    hit = active & (disc >= 0) & ((t >= 0) | (c <= 0))
+    t = jnp.where(c <= 0, 0.0, t)
+    return jnp.min(jnp.where(hit, t, max_range), axis=-1, initial=max_range)
+
+
+def obstacle_distance(world: World, xy: jax.Array) -> jax.Array:
+    """() distance from point xy (2,) [m] to the square of the obstacle cell nearest to its cell [m]."""
+    _, h, w = world.sector_dist.shape
+    g = (xy - world.origin) / world.resolution
+    ix = jnp.clip(jnp.floor(g[0]).astype(jnp.int32), 0, w - 1)
+    iy = jnp.clip(jnp.floor(g[1]).astype(jnp.int32), 0, h - 1)
+    cell = world.nearest[iy, ix].astype(jnp.float32)
+    ddy = jnp.maximum(jnp.maximum(cell[0] - g[1], g[1] - cell[0] - 1.0), 0.0)
+    ddx = jnp.maximum(jnp.maximum(cell[1] - g[0], g[0] - cell[1] - 1.0), 0.0)
+    return jnp.hypot(ddx, ddy) * world.resolution

@@ -1,0 +1,50 @@
+"""Sector distance fields: per ray direction sector, a safe free distance that lets rays skip empty space."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def sector_footprint(k: int, sectors: int, reach: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cell offsets (dx, dy) that a ray of sector k can meet, with their lower-bound distance [cells].
+
+    A ray starting anywhere in cell c with its direction inside sector k meets a point of the occupied
+    cell c + s only if the cone of the sector touches the square s +- 1 cell; the distance it travels
+    to get there is at least the distance from 0 to that square.
+    """
+    phi = -np.pi + (k + 0.5) * 2.0 * np.pi / sectors
+    half = np.pi / sectors
+    r = np.arange(-reach, reach + 1)
+    sx, sy = (a.ravel() for a in np.meshgrid(r, r))
+    cx = np.stack([sx - 1, sx + 1, sx - 1, sx + 1], 1)
+    cy = np.stack([sy - 1, sy - 1, sy + 1, sy + 1], 1)
+    rel = np.angle(np.exp(1j * (np.arctan2(cy, cx) - phi)))
+    lo, hi = rel.min(1), rel.max(1)
+    holds_origin = (np.abs(sx) <= 1) & (np.abs(sy) <= 1)
+    touches = holds_origin | ((hi - lo < np.pi) & (hi >= -half) & (lo <= half))
+    dist = np.hypot(np.maximum(np.abs(sx) - 1, 0), np.maximum(np.abs(sy) - 1, 0))
+    keep = touches & (dist <= reach)
+    return sx[keep], sy[keep], dist[keep]
+
+
+def sector_distance_fields(occupied: np.ndarray, iso_cells: np.ndarray, sectors: int, reach: int) -> np.ndarray:
+    """(K, H, W) uint8: for each sector, a lower bound on how far a ray may travel from each cell [cells].
+
+    occupied: (H, W) bool, its border ring occupied. iso_cells: (H, W) lower bound on the distance to
+    any obstacle [cells], used where no obstacle lies within `reach` cells of the sector's cone.
+    Occupied cells hold 255.
+    """
+    h, w = occupied.shape
+    pad = np.pad(occupied, reach + 1, constant_values=True)
+    far = np.clip(np.floor(np.maximum(iso_cells, reach)), 0, 254).astype(np.uint8)
+    out = np.empty((sectors, h, w), np.uint8)
+    o = reach + 1
+    for k in range(sectors):
+        sx, sy, dist = sector_footprint(k, sectors, reach)
+        field = far.copy()
+        for i in np.argsort(-dist, kind="stable"):  # nearer obstacles overwrite farther ones
+            shifted = pad[o + sy[i] : o + sy[i] + h, o + sx[i] : o + sx[i] + w]
+            np.putmask(field, shifted, np.uint8(np.floor(dist[i])))
+        field[occupied] = 255
+        out[k] = field
+    return out
