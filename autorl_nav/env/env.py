@@ -138,11 +138,11 @@ class NavEnv:
         """(obs_dim,) flat stacked frames, oldest first."""
         return state.frames.reshape(-1)
 
-    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(obs_dim,) low and high bounds of the observation."""
+    def observation_bounds(self, max_goal_dist: float) -> tuple[np.ndarray, np.ndarray]:
+        """(obs_dim,) low and high bounds of the observation; targets lie within max_goal_dist [m]."""
         lidar_lo, lidar_hi = np.zeros(self.cfg.n_beams), np.full(self.cfg.n_beams, self.cfg.max_range)
         goal_lo = np.tile([0.0, -np.pi], self.cfg.goal_dim // 2)
-        goal_hi = np.tile([np.inf, np.pi], self.cfg.goal_dim // 2)
+        goal_hi = np.tile([max_goal_dist, np.pi], self.cfg.goal_dim // 2)
         lo = np.tile(np.concatenate([lidar_lo, goal_lo]), self.cfg.history).astype(np.float32)
         hi = np.tile(np.concatenate([lidar_hi, goal_hi]), self.cfg.history).astype(np.float32)
         return lo, hi
