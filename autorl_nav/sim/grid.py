@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -52,6 +53,7 @@ class World(NamedTuple):
     sector_dist: jax.Array  # (K, H, W) uint8: safe ray travel from each cell per direction sector [cells]; 255 = obstacle
     nearest: jax.Array  # (H, W, 2) int16: (iy, ix) of the obstacle cell nearest to each cell centre
     free_cells: jax.Array  # (N,) int32: flat indices iy * W + ix of the cells where robots may start
+    region: jax.Array  # (H, W) bool: the same cells as a mask
     paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex
     path_lengths: jax.Array  # (P,) int32: vertex count of each path
     resolution: jax.Array  # () float32 [m / cell]
@@ -112,6 +114,7 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
         sector_dist=jnp.asarray(sectors),
         nearest=jnp.asarray(np.stack([niy, nix], -1).astype(np.int16)),
         free_cells=jnp.asarray(np.flatnonzero(geo.region.ravel()).astype(np.int32)),
+        region=jnp.asarray(geo.region),
         paths=jnp.asarray(verts, jnp.float32),
         path_lengths=jnp.asarray(counts, jnp.int32),
         resolution=jnp.asarray(geo.resolution, jnp.float32),
@@ -143,8 +146,8 @@ def _cached(key: tuple, compute):
         with np.load(path) as data:
             arrays = [data[f"a{i}"] for i in range(len(data.files))]
         return arrays[0] if len(arrays) == 1 else tuple(arrays)
-    except (OSError, ValueError, KeyError):
-        pass
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        pass  # missing or damaged: recompute
     value = compute()
     arrays = value if isinstance(value, tuple) else (value,)
     try:

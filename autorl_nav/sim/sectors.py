@@ -32,19 +32,27 @@ def sector_distance_fields(occupied: np.ndarray, iso_cells: np.ndarray, sectors:
 
     occupied: (H, W) bool, its border ring occupied. iso_cells: (H, W) lower bound on the distance to
     any obstacle [cells], used where no obstacle lies within `reach` cells of the sector's cone.
-    Occupied cells hold 255.
+    Occupied cells hold 255. Works on rows packed 8 cells a byte: for each whole-cell distance level,
+    OR the shifted occupancy of the footprint offsets at that level, nearest level first.
     """
     h, w = occupied.shape
-    pad = np.pad(occupied, reach + 1, constant_values=True)
+    o = reach + 1
+    pad = np.pad(occupied, o, constant_values=True)
+    by_dx = {dx: np.packbits(pad[:, o + dx : o + dx + w], axis=1, bitorder="little") for dx in range(-reach, reach + 1)}
     far = np.clip(np.floor(np.maximum(iso_cells, reach)), 0, 254).astype(np.uint8)
     out = np.empty((sectors, h, w), np.uint8)
-    o = reach + 1
     for k in range(sectors):
         sx, sy, dist = sector_footprint(k, sectors, reach)
+        level = np.floor(dist).astype(np.int64)
+        seen = np.zeros_like(by_dx[0][:h])
         field = far.copy()
-        for i in np.argsort(-dist, kind="stable"):  # nearer obstacles overwrite farther ones
-            shifted = pad[o + sy[i] : o + sy[i] + h, o + sx[i] : o + sx[i] + w]
-            np.putmask(field, shifted, np.uint8(np.floor(dist[i])))
+        found = np.zeros((h, w), bool)
+        for lev in range(reach + 1):
+            for i in np.flatnonzero(level == lev):
+                np.bitwise_or(seen, by_dx[int(sx[i])][o + sy[i] : o + sy[i] + h], out=seen)
+            hit = np.unpackbits(seen, axis=1, count=w, bitorder="little").astype(bool)
+            field[hit & ~found] = lev
+            found |= hit
         field[occupied] = 255
         out[k] = field
     return out

@@ -18,6 +18,14 @@ def sample_free_points(key: jax.Array, world: World, n: int) -> jax.Array:
     return world.origin + (cells + jax.random.uniform(k_jit, (n, 2))) * world.resolution
 
 
+def in_region(world: World, xy: jax.Array) -> jax.Array:
+    """(...,) bool: points (..., 2) [m] lie in start-region cells."""
+    h, w = world.region.shape
+    g = jnp.floor((xy - world.origin) / world.resolution).astype(jnp.int32)
+    inside = (g[..., 0] >= 0) & (g[..., 0] < w) & (g[..., 1] >= 0) & (g[..., 1] < h)
+    return inside & world.region[jnp.clip(g[..., 1], 0, h - 1), jnp.clip(g[..., 0], 0, w - 1)]
+
+
 def polar(targets: jax.Array, pose: jax.Array) -> jax.Array:
     """(K, 2) (distance [m], bearing [rad]) of targets (K, 2) [m] seen from pose (3,) [m, m, rad]."""
     rel = targets - pose[:2]

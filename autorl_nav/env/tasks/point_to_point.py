@@ -7,22 +7,21 @@ import jax.numpy as jnp
 
 from autorl_nav.env.config import EnvConfig, EnvParams
 from autorl_nav.env.state import P2PState, Scenario
-from autorl_nav.env.tasks.base import polar, random_heading, sample_free_points
+from autorl_nav.env.tasks.base import in_region, polar, random_heading, sample_free_points
 from autorl_nav.sim.grid import World
 
-GOAL_CANDIDATES = 16  # goal positions drawn per reset; the first at a valid distance is taken
+GOAL_CANDIDATES = 32  # goals drawn per reset at a valid distance; the first inside the start region is taken
 
 
 def sample_scenario(key: jax.Array, cfg: EnvConfig, params: EnvParams, world: World) -> Scenario:
     """A start pose and a goal in the start region with goal_min_dist <= |goal - start| <= goal_max_dist."""
-    k_start, k_goal, k_head = jax.random.split(key, 3)
-    start = sample_free_points(k_start, world, 1)[0]
-    cands = sample_free_points(k_goal, world, GOAL_CANDIDATES)
-    dist = jnp.linalg.norm(cands - start, axis=-1)
-    ok = (dist >= params.goal_min_dist) & (dist <= params.goal_max_dist)
-    mid = 0.5 * (params.goal_min_dist + params.goal_max_dist)
-    pick = jnp.where(ok.any(), jnp.argmax(ok), jnp.argmin(jnp.abs(dist - mid)))
-    goal = cands[pick]
+    k_start, k_dist, k_dir, k_head = jax.random.split(key, 4)
+    start, anywhere = sample_free_points(k_start, world, 2)
+    dist = jax.random.uniform(k_dist, (GOAL_CANDIDATES,), minval=params.goal_min_dist, maxval=params.goal_max_dist)
+    angle = jax.random.uniform(k_dir, (GOAL_CANDIDATES,), minval=-jnp.pi, maxval=jnp.pi)
+    cands = start + dist[:, None] * jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1)
+    ok = in_region(world, cands)
+    goal = jnp.where(ok.any(), cands[jnp.argmax(ok)], anywhere)  # no candidate fits: any start-region point
     pose = jnp.concatenate([start, random_heading(k_head)[None]])
     path = jnp.zeros((world.paths.shape[1], 2)).at[:].set(goal)
     return Scenario(pose=pose, goal=goal, path=path.at[0].set(start), path_len=jnp.int32(2))

@@ -1,0 +1,64 @@
+"""The command line: help for every subcommand, the demo's outputs, clear errors for bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from autorl_nav.cli import build_parser, main
+
+SUBCOMMANDS = ["demo", "maps", "render"]
+
+
+def test_help_lists_every_subcommand(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert all(cmd in out for cmd in SUBCOMMANDS)
+
+
+@pytest.mark.parametrize("cmd", SUBCOMMANDS)
+def test_each_subcommand_has_help(cmd, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([cmd, "--help"])
+    assert exit_.value.code == 0 and "usage" in capsys.readouterr().out
+
+
+def test_parser_knows_exactly_these_subcommands():
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert sorted(sub.choices) == sorted(SUBCOMMANDS)
+
+
+def test_demo_writes_trajectories_and_summary(tmp_path):
+    from autorl_nav.sim.procedural import generate_office
+    import numpy as np
+    from PIL import Image
+
+    office = generate_office(20, 14, seed=1)
+    img = np.where(office.occupied[::-1], 0, 254).astype(np.uint8)
+    Image.fromarray(img).save(tmp_path / "office.pgm")
+    (tmp_path / "office.yaml").write_text("image: office.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
+                                          "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    out = tmp_path / "out"
+    assert main(["demo", "--map", str(tmp_path / "office.yaml"), "--episodes", "2", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["policies"]) == {"random", "straight-to-goal"}
+    assert (out / "trajectories.png").stat().st_size > 10_000 and (out / "trajectories.svg").exists()
+
+
+def test_bad_map_exits_nonzero_with_the_file_named(tmp_path):
+    bad = tmp_path / "broken.yaml"
+    bad.write_text("image: nowhere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\n"
+                   "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    proc = subprocess.run([sys.executable, "-m", "autorl_nav.cli", "render", "--map", str(bad), "--out",
+                           str(tmp_path / "f.png")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "nowhere.pgm" in proc.stderr
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_maps_lists_the_bundled_maps(capsys):
+    assert main(["maps"]) == 0
+    out = capsys.readouterr().out
+    assert "train_gdc3_wing" in out and "willow_garage" in out
