@@ -53,9 +53,11 @@ class World(NamedTuple):
     sector_dist: jax.Array  # (K, H, W) uint8: safe ray travel from each cell per direction sector [cells]; 255 = obstacle
     nearest: jax.Array  # (H, W, 2) int16: (iy, ix) of the obstacle cell nearest to each cell centre
     free_cells: jax.Array  # (N,) int32: flat indices iy * W + ix of the cells where robots may start
+    n_free: jax.Array  # () int32: valid entries of free_cells (the rest pads a stacked world)
     region: jax.Array  # (H, W) bool: the same cells as a mask
     paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex
     path_lengths: jax.Array  # (P,) int32: vertex count of each path
+    n_paths: jax.Array  # () int32: valid paths (the rest pads a stacked world)
     resolution: jax.Array  # () float32 [m / cell]
     origin: jax.Array  # (2,) float32: world position of the lower-left corner of cell (0, 0) [m]
 
@@ -110,16 +112,43 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
     if paths is None:
         paths = pooled_paths(geo, cfg)
     verts, counts = paths
+    free = np.flatnonzero(geo.region.ravel()).astype(np.int32)
     return World(
         sector_dist=jnp.asarray(sectors),
         nearest=jnp.asarray(np.stack([niy, nix], -1).astype(np.int16)),
-        free_cells=jnp.asarray(np.flatnonzero(geo.region.ravel()).astype(np.int32)),
+        free_cells=jnp.asarray(free),
+        n_free=jnp.int32(len(free)),
         region=jnp.asarray(geo.region),
         paths=jnp.asarray(verts, jnp.float32),
         path_lengths=jnp.asarray(counts, jnp.int32),
+        n_paths=jnp.int32(len(counts)),
         resolution=jnp.asarray(geo.resolution, jnp.float32),
         origin=jnp.asarray(geo.origin, jnp.float32),
     )
+
+
+def stack_worlds(worlds: list[World]) -> World:
+    """One World with a leading building axis: grids padded with obstacle cells to a common (H, W), start
+    cells and paths padded to a common count (n_free, n_paths say how many are real). vmap over axis 0."""
+    h = max(w.region.shape[0] for w in worlds)
+    wd = max(w.region.shape[1] for w in worlds)
+    n = max(w.free_cells.shape[0] for w in worlds)
+    p = max(w.paths.shape[0] for w in worlds)
+    v = max(w.paths.shape[1] for w in worlds)
+
+    def pad(w: World) -> World:
+        hh, ww = w.region.shape
+        flat = (w.free_cells // ww) * wd + w.free_cells % ww  # re-index cells for the wider grid
+        paths = jnp.concatenate([w.paths, jnp.repeat(w.paths[:, -1:], v - w.paths.shape[1], 1)], 1)
+        return w._replace(
+            sector_dist=jnp.pad(w.sector_dist, ((0, 0), (0, h - hh), (0, wd - ww)), constant_values=255),
+            nearest=jnp.pad(w.nearest, ((0, h - hh), (0, wd - ww), (0, 0)), mode="edge"),
+            region=jnp.pad(w.region, ((0, h - hh), (0, wd - ww))),
+            free_cells=jnp.pad(flat, (0, n - flat.shape[0]), mode="edge"),
+            paths=jnp.pad(paths, ((0, p - paths.shape[0]), (0, 0), (0, 0)), mode="edge"),
+            path_lengths=jnp.pad(w.path_lengths, (0, p - w.path_lengths.shape[0]), mode="edge"))
+
+    return jax.tree.map(lambda *a: jnp.stack(a), *[pad(w) for w in worlds])
 
 
 def pooled_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ def sample_free_points(key: jax.Array, world: World, n: int) -> jax.Array:
     """(n, 2) uniform random points [m] inside cells of the start region (the robot's disc fits anywhere there)."""
     k_cell, k_jit = jax.random.split(key)
     w = world.sector_dist.shape[2]
-    idx = world.free_cells[jax.random.randint(k_cell, (n,), 0, world.free_cells.shape[0])]
+    idx = world.free_cells[jax.random.randint(k_cell, (n,), 0, world.n_free)]
     cells = jnp.stack([idx % w, idx // w], -1).astype(jnp.float32)
     return world.origin + (cells + jax.random.uniform(k_jit, (n, 2))) * world.resolution
 

@@ -33,7 +33,7 @@ def densify(path: jax.Array, path_len: jax.Array, spacing: jax.Array, m: int) ->
 def sample_scenario(key: jax.Array, cfg: EnvConfig, params: EnvParams, world: World) -> Scenario:
     """A pooled guidance path, in a random direction, starting at its first vertex with a random heading."""
     k_path, k_dir, k_head = jax.random.split(key, 3)
-    p = jax.random.randint(k_path, (), 0, world.paths.shape[0])
+    p = jax.random.randint(k_path, (), 0, world.n_paths)
     path, n = world.paths[p], world.path_lengths[p]
     idx = jnp.arange(path.shape[0])
     reverse = jax.random.bernoulli(k_dir)
