@@ -34,9 +34,9 @@ class NpWorld(NamedTuple):
 
 
 def np_world(world: World) -> NpWorld:
-    """The same world arrays, converted with np.asarray (no copy of the JAX buffers on CPU)."""
+    """The same (single, unstacked) world's arrays, via np.asarray (no copy of the JAX buffers on CPU)."""
     sectors = np.asarray(world.sector_dist)
-    free = np.asarray(world.free_cells)
+    free = np.asarray(world.free_cells)[: int(world.n_free)]
     region = np.zeros(sectors.shape[1] * sectors.shape[2], bool)
     region[free] = True
     return NpWorld(sectors.reshape(-1), sectors.shape, np.asarray(world.nearest), free, region,
@@ -58,15 +58,16 @@ def unicycle_step(pose: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float)
 
 
 def obstacle_distance(w: NpWorld, xy: np.ndarray) -> np.ndarray:
-    """(B,) distance from points xy (B, 2) [m] to the square of the obstacle cell nearest to their cells [m]."""
+    """(B,) distance from points xy (B, 2) [m] to the nearest of the obstacle squares nearest to the 3 x 3 cells around them [m]."""
     _, h, wd = w.shape
     g = (xy - w.origin) / w.resolution
-    ix = np.clip(np.floor(g[:, 0]).astype(np.int32), 0, wd - 1)
-    iy = np.clip(np.floor(g[:, 1]).astype(np.int32), 0, h - 1)
-    cell = w.nearest[iy, ix].astype(F32)
-    ddy = np.maximum(np.maximum(cell[:, 0] - g[:, 1], g[:, 1] - cell[:, 0] - 1), 0)
-    ddx = np.maximum(np.maximum(cell[:, 1] - g[:, 0], g[:, 0] - cell[:, 1] - 1), 0)
-    return np.hypot(ddx, ddy) * w.resolution
+    off = np.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    ix = np.clip(np.floor(g[:, :1]).astype(np.int32) + off[:, 1], 0, wd - 1)  # (B, 9)
+    iy = np.clip(np.floor(g[:, 1:]).astype(np.int32) + off[:, 0], 0, h - 1)
+    cell = w.nearest[iy, ix].astype(F32)  # (B, 9, 2)
+    ddy = np.maximum(np.maximum(cell[..., 0] - g[:, 1:], g[:, 1:] - cell[..., 0] - 1), 0)
+    ddx = np.maximum(np.maximum(cell[..., 1] - g[:, :1], g[:, :1] - cell[..., 1] - 1), 0)
+    return np.hypot(ddx, ddy).min(-1) * w.resolution
 
 
 def cast_rays(w: NpWorld, xy: np.ndarray, angles: np.ndarray, max_range: float, iters: int) -> np.ndarray:

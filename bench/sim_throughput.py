@@ -33,7 +33,7 @@ BATCH = 1024
 JAX_STEPS, JAX_REPEATS = 100, 10  # scan length per jit call [steps], timed calls
 NP_STEPS, NP_REPEATS, NP_WARMUP = 20, 5, 2  # NumPy steps per timed block, timed blocks, untimed steps first
 LIDAR_POSES = 500
-ITERS_SWEEP = (8, 16, 24, 32, 48, 64)  # lidar_iters values whose p99 error is reported too
+ITERS_SWEEP = (8, 16, 24, 32, 48, 64)  # lidar_iters values whose error stats are reported too
 AGREE_TOL_M, AGREE_FRAC = 1e-3, 0.99  # NumPy vs JAX lidar: this fraction of beams within this tolerance [m]
 
 
@@ -87,7 +87,7 @@ def bench_jax(env: NavEnv, params, world) -> dict:
 
 def lidar_poses(world, n: int, rng: np.random.Generator) -> np.ndarray:
     """(n, 3) poses [m, m, rad]: uniform inside random start-region cells, uniform heading."""
-    free, w = np.asarray(world.free_cells), world.sector_dist.shape[2]
+    free, w = np.asarray(world.free_cells)[: int(world.n_free)], world.sector_dist.shape[2]
     idx = free[rng.integers(0, free.size, n)]
     xy = np.asarray(world.origin) + (np.stack([idx % w, idx // w], -1) + rng.random((n, 2))) * float(world.resolution)
     return np.concatenate([xy, rng.uniform(-np.pi, np.pi, (n, 1))], -1).astype(np.float32)
@@ -151,8 +151,10 @@ def check_numpy_parity(env: NavEnv, world, poses: np.ndarray, jax_ranges: np.nda
     j_dist = np.linalg.norm(np.asarray(j_scn.goal - j_scn.pose[:, :2]), axis=-1)
     n_dist = npenv._start(np.random.default_rng(1), 4096).task.remaining
     if abs(j_dist.mean() - n_dist.mean()) > 0.15 or abs(np.median(j_dist) - np.median(n_dist)) > 0.15:
-        raise SystemExit(f"NumPy start-goal distances differ from JAX: mean {n_dist.mean():.2f} vs {j_dist.mean():.2f} m")
-    log(f"NumPy parity: lidar {lidar_agree:.4f} of beams within {AGREE_TOL_M} m, step {step_agree}")
+        raise SystemExit(f"NumPy start-goal distances differ from JAX: mean {n_dist.mean():.2f} "
+                         f"vs {j_dist.mean():.2f} m")
+    log(f"NumPy parity: lidar {lidar_agree:.4f} of beams within {AGREE_TOL_M} m, step {step_agree}, "
+        f"mean start-goal distance {n_dist.mean():.2f} vs JAX {j_dist.mean():.2f} m")
     return {"numpy_lidar_agree_frac": lidar_agree, "numpy_step_agree_frac": min(step_agree.values())}
 
 

@@ -81,5 +81,6 @@ def test_obstacle_distance_matches_brute_force(office_world):
     dx = np.maximum(np.maximum(ix[None] - g[:, :1], g[:, :1] - ix[None] - 1), 0)
     dy = np.maximum(np.maximum(iy[None] - g[:, 1:], g[:, 1:] - iy[None] - 1), 0)
     exact = np.hypot(dx, dy).min(1) * res
-    # nearest to the cell centre, not to the point: never below the truth, at most a fraction of a cell above
-    assert np.all(got >= exact - 1e-4) and np.all(got <= exact + 0.75 * res)
+    # the nearest among the 3 x 3 cells' nearest obstacles: never below the truth, and within a tenth of a cell
+    assert np.all(got >= exact - 1e-4) and np.all(got <= exact + 0.1 * res)
+    assert np.mean(np.abs(got - exact) < 1e-4) > 0.98

@@ -162,6 +162,9 @@ def pooled_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.nda
     return verts + np.asarray(geo.origin, np.float32), counts
 
 
+CACHE_VERSION = 1  # bump when sectors.py or planner.py change what they compute
+
+
 def cache_dir() -> Path:
     """Where precomputed map data is kept: $AUTORL_NAV_CACHE, else ~/.cache/autorl_nav."""
     return Path(os.environ.get("AUTORL_NAV_CACHE", Path.home() / ".cache" / "autorl_nav"))
@@ -169,7 +172,7 @@ def cache_dir() -> Path:
 
 def _cached(key: tuple, compute):
     """Return compute()'s array(s) from the disk cache, computing and storing them (atomically) on a miss."""
-    digest = hashlib.sha256(repr([k if not isinstance(k, bytes) else hashlib.sha256(k).hexdigest() for k in key]).encode()).hexdigest()[:24]
+    digest = hashlib.sha256(repr([CACHE_VERSION] + [k if not isinstance(k, bytes) else hashlib.sha256(k).hexdigest() for k in key]).encode()).hexdigest()[:24]
     path = cache_dir() / f"{key[0]}-{digest}.npz"
     try:
         with np.load(path) as data:

@@ -9,6 +9,7 @@ import numpy as np
 from autorl_nav.sim.grid import World
 
 _EPS_CELLS = 1e-4  # step just past a cell boundary [cells]
+_NEIGHBOURS = jnp.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], jnp.int32)  # (9, 2)
 
 
 def beam_angles(n_beams: int, fov: float) -> np.ndarray:
@@ -29,8 +30,8 @@ def cast_rays(world: World, xy: jax.Array, angles: jax.Array, max_range: float, 
     table = world.sector_dist.reshape(-1)
     g = (xy - world.origin) / world.resolution
     dx, dy = jnp.cos(angles), jnp.sin(angles)
-    sdx = jnp.where(jnp.abs(dx) < 1e-9, 1e-9, dx)
-    sdy = jnp.where(jnp.abs(dy) < 1e-9, 1e-9, dy)
+    sdx = jnp.where(jnp.abs(dx) < 1e-9, jnp.copysign(1e-9, dx), dx)
+    sdy = jnp.where(jnp.abs(dy) < 1e-9, jnp.copysign(1e-9, dy), dy)
     wrapped = jnp.mod(angles + jnp.pi, 2 * jnp.pi)
     base = jnp.clip((wrapped * (sectors / (2 * jnp.pi))).astype(jnp.int32), 0, sectors - 1) * (h * w)
     t_max = max_range / world.resolution
@@ -65,12 +66,13 @@ def circle_ranges(xy: jax.Array, angles: jax.Array, centers: jax.Array, radii: j
 
 
 def obstacle_distance(world: World, xy: jax.Array) -> jax.Array:
-    """() distance from point xy (2,) [m] to the square of the obstacle cell nearest to its cell [m]."""
+    """() distance from point xy (2,) [m] to the nearest obstacle square among those nearest to the 3 x 3
+    cells around it (exact but in rare corner cases, where it can exceed the truth by a fraction of a cell) [m]."""
     _, h, w = world.sector_dist.shape
     g = (xy - world.origin) / world.resolution
-    ix = jnp.clip(jnp.floor(g[0]).astype(jnp.int32), 0, w - 1)
-    iy = jnp.clip(jnp.floor(g[1]).astype(jnp.int32), 0, h - 1)
-    cell = world.nearest[iy, ix].astype(jnp.float32)
-    ddy = jnp.maximum(jnp.maximum(cell[0] - g[1], g[1] - cell[0] - 1.0), 0.0)
-    ddx = jnp.maximum(jnp.maximum(cell[1] - g[0], g[0] - cell[1] - 1.0), 0.0)
-    return jnp.hypot(ddx, ddy) * world.resolution
+    ix = jnp.clip(jnp.floor(g[0]).astype(jnp.int32) + _NEIGHBOURS[:, 1], 0, w - 1)
+    iy = jnp.clip(jnp.floor(g[1]).astype(jnp.int32) + _NEIGHBOURS[:, 0], 0, h - 1)
+    cell = world.nearest[iy, ix].astype(jnp.float32)  # (9, 2)
+    ddy = jnp.maximum(jnp.maximum(cell[:, 0] - g[1], g[1] - cell[:, 0] - 1.0), 0.0)
+    ddx = jnp.maximum(jnp.maximum(cell[:, 1] - g[0], g[0] - cell[:, 1] - 1.0), 0.0)
+    return jnp.min(jnp.hypot(ddx, ddy)) * world.resolution
