@@ -1,0 +1,71 @@
+"""The paper's DDPG networks as plain pytrees: a 3-layer ReLU actor with a tanh head, and a critic that
+embeds the observation in 2 layers, joins the action, then 2 more layers and a linear Q output."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from autorl_nav.env.config import EnvConfig
+
+Params = list  # [{"w": (n_in, n_out), "b": (n_out,)}, ...]
+
+
+def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = 3e-3) -> Params:
+    """Layers for sizes (n_in, h1, ..., n_out): fan-in uniform init, final layer uniform +-final_scale."""
+    keys = jax.random.split(key, len(sizes) - 1)
+    layers = []
+    for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:])):
+        bound = final_scale if i == len(sizes) - 2 else 1.0 / np.sqrt(n_in)
+        kw, kb = jax.random.split(k)
+        layers.append({"w": jax.random.uniform(kw, (n_in, n_out), minval=-bound, maxval=bound),
+                       "b": jax.random.uniform(kb, (n_out,), minval=-bound, maxval=bound)})
+    return layers
+
+
+def mlp(layers: Params, x: jax.Array) -> jax.Array:
+    """ReLU between layers, linear output."""
+    for layer in layers[:-1]:
+        x = jax.nn.relu(x @ layer["w"] + layer["b"])
+    return x @ layers[-1]["w"] + layers[-1]["b"]
+
+
+def obs_scale(cfg: EnvConfig) -> np.ndarray:
+    """(obs_dim,) input scaling: lidar / max_range, target distance / 10 m, bearing / pi."""
+    goal = np.tile([0.1, 1.0 / np.pi], cfg.goal_dim // 2)
+    frame = np.concatenate([np.full(cfg.n_beams, 1.0 / cfg.max_range), goal])
+    return np.tile(frame, cfg.history).astype(np.float32)
+
+
+def init_actor(key: jax.Array, obs_dim: int, widths: tuple[int, ...], act_dim: int = 2) -> Params:
+    """Actor layers obs -> widths -> act_dim."""
+    return init_mlp(key, (obs_dim, *widths, act_dim))
+
+
+def actor_apply(layers: Params, obs: jax.Array, scale: jax.Array) -> jax.Array:
+    """(..., act_dim) normalized action in [-1, 1] for scaled observations."""
+    return jnp.tanh(mlp(layers, obs * scale))
+
+
+def init_critic(key: jax.Array, obs_dim: int, embed: tuple[int, ...], joint: tuple[int, ...], act_dim: int = 2) -> dict:
+    """Critic: {"embed": obs -> embed widths, "joint": (embed[-1] + act_dim) -> joint widths -> 1}."""
+    k_e, k_j = jax.random.split(key)
+    emb = init_mlp(k_e, (obs_dim, *embed))
+    return {"embed": emb, "joint": init_mlp(k_j, (embed[-1] + act_dim, *joint, 1))}
+
+
+def critic_apply(params: dict, obs: jax.Array, action: jax.Array, scale: jax.Array) -> jax.Array:
+    """(...,) Q for scaled observations and normalized actions."""
+    h = jax.nn.relu(mlp(params["embed"], obs * scale))
+    return mlp(params["joint"], jnp.concatenate([h, action], -1))[..., 0]
+
+
+def to_env_action(u: jax.Array, low: jax.Array, high: jax.Array) -> jax.Array:
+    """Normalized action u in [-1, 1] -> (v [m/s], omega [rad/s]) within [low, high]."""
+    return low + (u + 1.0) * 0.5 * (high - low)
+
+
+def mlp_flops(sizes: tuple[int, ...], batch: int) -> int:
+    """Multiply-add FLOPs (2 per MAC) of one forward pass of an MLP with these sizes over a batch."""
+    return 2 * batch * sum(a * b for a, b in zip(sizes[:-1], sizes[1:]))

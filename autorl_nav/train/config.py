@@ -1,0 +1,105 @@
+"""DDPG configuration: static TrainConfig (shapes, budgets) and traced Hparams (vmapped over a population)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from autorl_nav.env.config import EnvConfig, EnvParams, make_config, make_params
+
+PAPER_WIDTHS = {
+    "p2p": dict(actor_widths=(50, 20, 10), critic_embed=(50, 20), critic_joint=(10, 10)),
+    "pf": dict(actor_widths=(323, 47, 560), critic_embed=(522, 41), critic_joint=(62, 1)),
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that sets a shape or a loop length; one compile per distinct value."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    map: str = "train_gdc3_wing"  # bundled map name or ROS map YAML path
+    actor_widths: tuple[int, ...] = (50, 20, 10)
+    critic_embed: tuple[int, ...] = (50, 20)
+    critic_joint: tuple[int, ...] = (10, 10)
+    n_envs: int = 8  # parallel environments per agent
+    buffer_size: int = 200_000  # replay transitions per agent
+    batch_size: int = 256
+    updates_per_iter: int = 2  # gradient updates per iteration of n_envs env steps (UTD = this / n_envs)
+    learning_starts: int = 5_000  # env steps per agent of uniform random actions before updates
+    total_steps: int = 400_000  # env steps per agent
+    iters_per_chunk: int = 250  # iterations per compiled chunk (progress, logs and checkpoints between chunks)
+    eval_every: int = 50_000  # env steps per agent between evaluations
+    eval_episodes: int = 64  # held-out episodes per evaluation
+    eval_max_steps: int = 500  # evaluation episode limit [steps]
+
+    def __post_init__(self) -> None:
+        """Reject values out of range, naming the field."""
+        checks = {
+            "actor_widths": len(self.actor_widths) == 3 and min(self.actor_widths) >= 1,
+            "critic_embed": len(self.critic_embed) == 2 and min(self.critic_embed) >= 1,
+            "critic_joint": len(self.critic_joint) == 2 and min(self.critic_joint) >= 1,
+            "n_envs": self.n_envs >= 1,
+            "batch_size": self.batch_size >= 1,
+            "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2),
+            "updates_per_iter": self.updates_per_iter >= 0,
+            "learning_starts": self.learning_starts >= 0,
+            "total_steps": self.total_steps >= self.n_envs,
+            "iters_per_chunk": self.iters_per_chunk >= 1,
+            "eval_every": self.eval_every >= 1,
+            "eval_episodes": self.eval_episodes >= 1,
+            "eval_max_steps": self.eval_max_steps >= 1,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"TrainConfig.{name} out of range: {getattr(self, name)!r}")
+
+    @property
+    def capacity_per_env(self) -> int:
+        """Replay slots per environment."""
+        return self.buffer_size // self.n_envs
+
+    @property
+    def steps_per_iter(self) -> int:
+        """Env steps per iteration (one step of every environment)."""
+        return self.n_envs
+
+
+class Hparams(NamedTuple):
+    """Traced hyperparameters of one agent (a leading axis makes a population)."""
+
+    env: EnvParams
+    actor_lr: jax.Array  # () Adam learning rate of the actor
+    critic_lr: jax.Array  # () Adam learning rate of the critic
+    gamma: jax.Array  # () discount per step
+    tau: jax.Array  # () soft target update rate
+    explore_sigma: jax.Array  # () Gaussian exploration noise on the normalized action
+    preact_penalty: jax.Array  # () weight of the mean squared tanh input in the actor loss (keeps it unsaturated)
+
+
+def make_train_config(task: str = "p2p", preset: str = "default", widths: str | None = None, **overrides) -> TrainConfig:
+    """TrainConfig for a task: the env preset's static shaping and the paper's widths for the task."""
+    env = make_config(task, preset, **overrides.pop("env_overrides", {}))
+    return TrainConfig(env=env, **{**PAPER_WIDTHS[widths or task], **overrides})
+
+
+def make_hparams(task: str = "p2p", preset: str = "default", actor_lr: float = 3e-4, critic_lr: float = 1e-3,
+                 gamma: float = 0.99, tau: float = 0.005, explore_sigma: float = 0.2, preact_penalty: float = 1e-2,
+                 **env_overrides) -> Hparams:
+    """Hparams with documented defaults; env_overrides go to make_params."""
+    for name, value, lo, hi in (("actor_lr", actor_lr, 0, 1), ("critic_lr", critic_lr, 0, 1), ("gamma", gamma, 0, 1),
+                                ("tau", tau, 0, 1), ("explore_sigma", explore_sigma, 0, 10),
+                                ("preact_penalty", preact_penalty, 0, 10)):
+        if not lo < value <= hi and not (name in ("explore_sigma", "preact_penalty") and value == 0):
+            raise ValueError(f"Hparams.{name} out of range ({lo}, {hi}]: {value!r}")
+    f = lambda v: jnp.asarray(v, jnp.float32)
+    return Hparams(env=make_params(task, preset, **env_overrides), actor_lr=f(actor_lr), critic_lr=f(critic_lr),
+                   gamma=f(gamma), tau=f(tau), explore_sigma=f(explore_sigma), preact_penalty=f(preact_penalty))
+
+
+def stack_hparams(items: list[Hparams]) -> Hparams:
+    """A population: Hparams with a leading agent axis."""
+    return jax.tree.map(lambda *a: jnp.stack(a), *items)

@@ -1,0 +1,147 @@
+"""DDPG (Lillicrap et al. 2016) for one agent, written so that a population is a vmap of it."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from autorl_nav.env.env import NavEnv
+from autorl_nav.env.state import EnvState
+from autorl_nav.policies.networks import actor_apply, critic_apply, init_actor, init_critic, mlp, obs_scale, to_env_action
+from autorl_nav.sim.grid import World
+from autorl_nav.train.config import Hparams, TrainConfig
+from autorl_nav.train.replay import Replay, add, init_replay, sample
+
+_ADAM = optax.scale_by_adam()
+
+
+class AgentState(NamedTuple):
+    """Everything one agent carries from iteration to iteration."""
+
+    actor: list  # actor layers
+    critic: dict  # critic {"embed", "joint"}
+    actor_target: list
+    critic_target: dict
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    env: EnvState  # (E, ...) environment states
+    obs: jax.Array  # (E, obs_dim) current observations
+    ep_start: jax.Array  # (E,) int32 replay step number of each current episode's first frame
+    ep_return: jax.Array  # (E,) shaped return of each current episode so far
+    replay: Replay
+    key: jax.Array  # () PRNG key
+    steps: jax.Array  # () int32 env steps taken (all environments)
+    updates: jax.Array  # () int32 gradient updates applied
+    diverged: jax.Array  # () bool: a loss or parameter became NaN/inf; the agent stopped learning
+
+
+class ChunkStats(NamedTuple):
+    """Sums over one compiled chunk (divide by the counts)."""
+
+    episodes: jax.Array  # () int32 training episodes finished
+    successes: jax.Array  # () int32 of them successful (evaluation criterion)
+    return_sum: jax.Array  # () their shaped returns, summed
+    critic_loss: jax.Array  # () mean over the chunk's updates
+    actor_loss: jax.Array  # ()
+    q_mean: jax.Array  # ()
+
+
+def _core(cfg: TrainConfig) -> NavEnv:
+    """The environment of a config."""
+    return NavEnv(cfg.env)
+
+
+def init_agent(cfg: TrainConfig, hp: Hparams, world: World, key: jax.Array) -> AgentState:
+    """Fresh networks, optimizers, environments and an empty replay memory."""
+    env = _core(cfg)
+    k_a, k_c, k_env, k_run = jax.random.split(key, 4)
+    actor = init_actor(k_a, cfg.env.obs_dim, cfg.actor_widths)
+    critic = init_critic(k_c, cfg.env.obs_dim, cfg.critic_embed, cfg.critic_joint)
+    env_state, obs = jax.vmap(env.reset, in_axes=(0, None, None))(jax.random.split(k_env, cfg.n_envs), hp.env, world)
+    return AgentState(actor=actor, critic=critic, actor_target=actor, critic_target=critic,
+                      actor_opt=_ADAM.init(actor), critic_opt=_ADAM.init(critic), env=env_state, obs=obs,
+                      ep_start=jnp.zeros(cfg.n_envs, jnp.int32), ep_return=jnp.zeros(cfg.n_envs),
+                      replay=init_replay(cfg.n_envs, cfg.capacity_per_env, cfg.env.frame_dim), key=k_run,
+                      steps=jnp.int32(0), updates=jnp.int32(0), diverged=jnp.bool_(False))
+
+
+def _finite(tree) -> jax.Array:
+    """() bool: every leaf is finite."""
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
+
+
+def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tuple[AgentState, jax.Array]:
+    """One DDPG gradient step on a sampled batch; returns (state, (critic_loss, actor_loss, q_mean))."""
+    scale = jnp.asarray(obs_scale(cfg.env))
+    b = sample(st.replay, key, cfg.batch_size, cfg.env.history)
+    norm = jnp.maximum(b.weight.sum(), 1.0)
+    next_q = critic_apply(st.critic_target, b.next_obs, actor_apply(st.actor_target, b.next_obs, scale), scale)
+    target = jax.lax.stop_gradient(b.rewards + hp.gamma * (1.0 - b.terminated) * next_q)
+
+    def critic_loss(c):
+        q = critic_apply(c, b.obs, b.actions, scale)
+        return jnp.sum(b.weight * (q - target) ** 2) / norm, q
+
+    (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(st.critic)
+    c_step, c_opt = _ADAM.update(c_grad, st.critic_opt)
+    critic = jax.tree.map(lambda p, u: p - hp.critic_lr * u, st.critic, c_step)
+
+    def actor_loss(a):
+        pre = mlp(a, b.obs * scale)  # tanh input: penalized so that the actor does not saturate
+        q = critic_apply(critic, b.obs, jnp.tanh(pre), scale)
+        return -jnp.sum(b.weight * q) / norm + hp.preact_penalty * jnp.mean(pre**2)
+
+    a_loss, a_grad = jax.value_and_grad(actor_loss)(st.actor)
+    a_step, a_opt = _ADAM.update(a_grad, st.actor_opt)
+    actor = jax.tree.map(lambda p, u: p - hp.actor_lr * u, st.actor, a_step)
+    soft = lambda t, s: jax.tree.map(lambda x, y: (1.0 - hp.tau) * x + hp.tau * y, t, s)
+    new = st._replace(actor=actor, critic=critic, actor_target=soft(st.actor_target, actor),
+                      critic_target=soft(st.critic_target, critic), actor_opt=a_opt, critic_opt=c_opt,
+                      updates=st.updates + 1)
+    ok = _finite((c_loss, a_loss, actor, critic)) & ~st.diverged
+    new = jax.tree.map(lambda n, o: jnp.where(ok, n, o), new, st)
+    return new._replace(diverged=st.diverged | ~ok), jnp.stack([c_loss, a_loss, jnp.mean(q)])
+
+
+def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple]:
+    """Step every environment once, store the step, then run updates_per_iter gradient updates."""
+    env = _core(cfg)
+    key, k_noise, k_rand, k_env, k_upd = jax.random.split(st.key, 5)
+    scale = jnp.asarray(obs_scale(cfg.env))
+    low = jnp.array([cfg.env.v_min, -cfg.env.w_max])
+    high = jnp.array([cfg.env.v_max, cfg.env.w_max])
+    u = actor_apply(st.actor, st.obs, scale)
+    u = jnp.clip(u + hp.explore_sigma * jax.random.normal(k_noise, u.shape), -1.0, 1.0)
+    u = jnp.where(st.steps < cfg.learning_starts, jax.random.uniform(k_rand, u.shape, minval=-1.0, maxval=1.0), u)
+    prev_done = st.env.done
+    env_state, obs, reward, term, trunc, info = jax.vmap(env.autoreset_step, in_axes=(0, 0, 0, None, None))(
+        jax.random.split(k_env, cfg.n_envs), st.env, to_env_action(u, low, high), hp.env, world)
+    replay = add(st.replay, st.obs[:, -cfg.env.frame_dim:], u, reward, term, ~prev_done, st.ep_start)
+    real = ~prev_done
+    ended = real & (term | trunc)
+    ep_return = st.ep_return + jnp.where(real, reward, 0.0)
+    stats = (ended.sum(), (ended & info.success).sum(), jnp.where(ended, ep_return, 0.0).sum())
+    st = st._replace(env=env_state, obs=obs, replay=replay, key=key, steps=st.steps + cfg.n_envs,
+                     ep_start=jnp.where(prev_done, replay.count, st.ep_start),
+                     ep_return=jnp.where(ended | prev_done, 0.0, ep_return))
+    learn = (st.steps >= cfg.learning_starts) & ~st.diverged
+
+    def one_update(s, k):
+        new, losses = update(cfg, hp, s, k)
+        return jax.tree.map(lambda n, o: jnp.where(learn, n, o), new, s), jnp.where(learn, losses, 0.0)
+
+    st, losses = jax.lax.scan(one_update, st, jax.random.split(k_upd, cfg.updates_per_iter))
+    return st, (stats, losses.mean(0) if cfg.updates_per_iter else jnp.zeros(3), learn)
+
+
+def chunk(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, ChunkStats]:
+    """iters_per_chunk iterations as one scan."""
+    st, (stats, losses, learn) = jax.lax.scan(lambda s, _: iteration(cfg, hp, world, s), st, None,
+                                              length=cfg.iters_per_chunk)
+    n_learn = jnp.maximum(learn.sum(), 1)
+    mean_loss = (losses * learn[:, None]).sum(0) / n_learn
+    return st, ChunkStats(episodes=stats[0].sum(), successes=stats[1].sum(), return_sum=stats[2].sum(),
+                          critic_loss=mean_loss[0], actor_loss=mean_loss[1], q_mean=mean_loss[2])

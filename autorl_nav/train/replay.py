@@ -1,0 +1,75 @@
+"""Replay memory of single observation frames; the theta_n stacks are rebuilt when a batch is sampled."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+
+class Replay(NamedTuple):
+    """Ring buffers, one per environment of an agent: E environments x C slots; step n lives in slot n % C."""
+
+    frames: jax.Array  # (E, C, frame_dim) newest frame of the observation the action was taken from
+    actions: jax.Array  # (E, C, act_dim) normalized action in [-1, 1]
+    rewards: jax.Array  # (E, C) shaped reward
+    terminated: jax.Array  # (E, C) bool: the transition ended the episode (no bootstrap)
+    valid: jax.Array  # (E, C) bool: a real transition (False: the autoreset step, whose action was ignored)
+    start: jax.Array  # (E, C) int32 step number of the first frame of the frame's episode
+    count: jax.Array  # () int32 steps written per environment
+
+
+def init_replay(n_envs: int, capacity: int, frame_dim: int, act_dim: int = 2) -> Replay:
+    """An empty replay memory."""
+    return Replay(frames=jnp.zeros((n_envs, capacity, frame_dim)), actions=jnp.zeros((n_envs, capacity, act_dim)),
+                  rewards=jnp.zeros((n_envs, capacity)), terminated=jnp.zeros((n_envs, capacity), bool),
+                  valid=jnp.zeros((n_envs, capacity), bool), start=jnp.zeros((n_envs, capacity), jnp.int32),
+                  count=jnp.int32(0))
+
+
+def replay_bytes(n_envs: int, capacity: int, frame_dim: int, act_dim: int = 2) -> int:
+    """Bytes of one agent's replay memory."""
+    return n_envs * capacity * (4 * frame_dim + 4 * act_dim + 4 + 1 + 1 + 4)
+
+
+def add(rb: Replay, frame: jax.Array, action: jax.Array, reward: jax.Array, terminated: jax.Array,
+        valid: jax.Array, start: jax.Array) -> Replay:
+    """Write one step of every environment: (E, frame_dim), (E, act_dim), (E,), (E,), (E,), (E,)."""
+    i = rb.count % rb.frames.shape[1]
+    return Replay(frames=rb.frames.at[:, i].set(frame), actions=rb.actions.at[:, i].set(action),
+                  rewards=rb.rewards.at[:, i].set(reward), terminated=rb.terminated.at[:, i].set(terminated),
+                  valid=rb.valid.at[:, i].set(valid), start=rb.start.at[:, i].set(start), count=rb.count + 1)
+
+
+class Batch(NamedTuple):
+    """Sampled transitions."""
+
+    obs: jax.Array  # (B, obs_dim)
+    actions: jax.Array  # (B, act_dim)
+    rewards: jax.Array  # (B,)
+    next_obs: jax.Array  # (B, obs_dim)
+    terminated: jax.Array  # (B,) bool
+    weight: jax.Array  # (B,) 1 for real transitions, 0 for autoreset steps (masked out of the losses)
+
+
+def _stack(rb: Replay, env: jax.Array, step: jax.Array, history: int) -> jax.Array:
+    """(B, history * frame_dim) observations ending at step numbers (B,), repeating their episode's first frame."""
+    cap = rb.frames.shape[1]
+    first = rb.start[env, step % cap]
+    steps = jnp.maximum(step[:, None] - jnp.arange(history - 1, -1, -1)[None], first[:, None])  # (B, history)
+    return rb.frames[env[:, None], steps % cap].reshape(step.shape[0], -1)
+
+
+def sample(rb: Replay, key: jax.Array, batch: int, history: int) -> Batch:
+    """Uniform batch over the stored transitions whose next frame is stored and whose stack is still in memory."""
+    n_envs, cap = rb.frames.shape[:2]
+    lo = jnp.maximum(rb.count - cap + history - 1, 0)
+    hi = rb.count - 1  # exclusive: step count - 1 has no next frame yet
+    k_env, k_step = jax.random.split(key)
+    env = jax.random.randint(k_env, (batch,), 0, n_envs)
+    step = jax.random.randint(k_step, (batch,), lo, jnp.maximum(hi, lo + 1))
+    slot = step % cap
+    return Batch(obs=_stack(rb, env, step, history), actions=rb.actions[env, slot], rewards=rb.rewards[env, slot],
+                 next_obs=_stack(rb, env, step + 1, history), terminated=rb.terminated[env, slot],
+                 weight=(rb.valid[env, slot] & (step < hi)).astype(jnp.float32))
