@@ -20,6 +20,30 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    """Train a population of DDPG agents (one per seed) and write a run directory."""
+    import time
+
+    import jax
+
+    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
+    from autorl_nav.train.loop import train
+
+    out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
+    if args.resume and not args.out:
+        print("autorl-nav: error: --resume needs --out RUN_DIR", file=sys.stderr)
+        return 2
+    cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
+                            eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size)
+    hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
+    keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
+    result = train(cfg, hp, keys, out_dir=out, resume=args.resume)
+    final = {k: [round(float(x), 3) for x in v[-1]] for k, v in result.curves.items()}
+    print(json.dumps({"run_dir": str(out), "failed": result.failed.tolist(), "final_eval": final,
+                      "wall_s": round(result.wall_s, 1)}))
+    return 0
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     """List the bundled maps with their size and free area."""
     from autorl_nav.sim.maps import bundled_map_names, load_map
@@ -60,6 +84,20 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="demo_out", help="output directory")
     demo.set_defaults(fn=_cmd_demo)
+    tr = sub.add_parser("train", help="train DDPG agents (one per seed) and write a run directory")
+    tr.add_argument("--task", choices=("p2p", "pf"), default="p2p")
+    tr.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    tr.add_argument("--preset", choices=("default", "paper"), default="default", help="reward and shaping preset")
+    tr.add_argument("--steps", type=int, default=400_000, help="env steps per agent")
+    tr.add_argument("--seeds", type=int, default=3, help="agents trained side by side, seeds seed..seed+N-1")
+    tr.add_argument("--seed", type=int, default=0, help="first seed")
+    tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
+    tr.add_argument("--buffer-size", type=int, default=200_000, help="replay transitions per agent")
+    tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")
+    tr.add_argument("--eval-episodes", type=int, default=64, help="held-out episodes per evaluation")
+    tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
+    tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
+    tr.set_defaults(fn=_cmd_train)
     maps = sub.add_parser("maps", help="list the bundled maps")
     maps.set_defaults(fn=_cmd_maps)
     render = sub.add_parser("render", help="write a rendered frame of an environment to a PNG")
@@ -74,14 +112,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: parse, run, and turn known input errors into a message and exit code 2."""
     args = build_parser().parse_args(argv)
-    if getattr(args, "episodes", 1) < 1:
-        print("autorl-nav: error: --episodes must be >= 1", file=sys.stderr)
-        return 2
+    for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes"):
+        if getattr(args, name, 1) < 1:
+            print(f"autorl-nav: error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
+            return 2
     from autorl_nav.sim.maps import MapError
 
     try:
         return args.fn(args)
-    except (MapError, ValueError) as err:
+    except (MapError, ValueError) as err:  # CheckpointError and PolicyFileError are ValueErrors too
         print(f"autorl-nav: error: {err}", file=sys.stderr)
         return 2
 

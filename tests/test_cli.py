@@ -8,7 +8,7 @@ import pytest
 
 from autorl_nav.cli import build_parser, main
 
-SUBCOMMANDS = ["demo", "maps", "render"]
+SUBCOMMANDS = ["demo", "maps", "render", "train"]
 
 
 def test_help_lists_every_subcommand(capsys):

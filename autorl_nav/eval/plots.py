@@ -45,3 +45,34 @@ def plot_trajectories(occupied: np.ndarray, resolution: float, origin: tuple[flo
         fig.savefig(p, dpi=110)
     plt.close(fig)
     return paths
+
+
+def plot_learning_curves(eval_csv: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:
+    """Per-agent learning curves (thin) and their mean (thick) against env steps, one panel per metric,
+    from a training run's eval.csv. Writes out.png and out.svg."""
+    import csv
+
+    rows = list(csv.DictReader(Path(eval_csv).open()))
+    agents = sorted({int(r["agent"]) for r in rows})
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4))
+    for ax, metric in zip(np.atleast_1d(axes), metrics):
+        curves = []
+        for a in agents:
+            pts = sorted((int(r["env_steps"]), float(r[metric])) for r in rows if int(r["agent"]) == a)
+            x, y = np.array(pts).T
+            ax.plot(x, y, lw=0.8, alpha=0.5, color="tab:blue")
+            curves.append(y)
+        n = min(len(c) for c in curves)
+        ax.plot(x[:n], np.mean([c[:n] for c in curves], 0), lw=2.2, color="tab:blue", label=f"mean of {len(agents)}")
+        ax.set_xlabel("env steps per agent")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle("held-out evaluation")
+    fig.tight_layout()
+    out = Path(out)
+    paths = [out.with_suffix(".png"), out.with_suffix(".svg")]
+    for p in paths:
+        fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return paths

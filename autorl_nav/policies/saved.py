@@ -1,0 +1,252 @@
+"""A trained actor as a file pair (.npz arrays + .json sidecar) and a NumPy-only actor that runs it; imports no JAX.
+
+The pair helpers (write_pair, read_doc, read_pair, provenance) are shared with autorl_nav.train.checkpoint; they
+live here because this module must stay importable without JAX. Writes are atomic: temp files, npz renamed first,
+json last; the previous npz is kept as a hidden `.NAME.npz.prev` until the new json is in place, so the json on
+disk always has a matching npz (readers fall back to the .prev copy after a crash between the two renames).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "autorl-nav-policy"
+VERSION = 1
+
+
+class PolicyFileError(ValueError):
+    """A policy file is missing, corrupt or malformed; names the file."""
+
+
+def pair_paths(path: str | Path) -> tuple[Path, Path, Path]:
+    """(npz, json, prev-npz) paths of a pair given with or without a .npz/.json suffix."""
+    p = Path(path)
+    stem = p.with_suffix("") if p.suffix in (".npz", ".json") else p
+    name = stem.name
+    return stem.with_name(f"{name}.npz"), stem.with_name(f"{name}.json"), stem.with_name(f".{name}.npz.prev")
+
+
+def provenance() -> dict:
+    """Package versions (autorl_nav, jax, numpy, python) and the working directory's git revision (or None)."""
+    from autorl_nav import __version__
+
+    try:
+        jax_version = metadata.version("jax")
+    except metadata.PackageNotFoundError:
+        jax_version = None
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True)
+        revision = out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        revision = None
+    versions = {"autorl_nav": __version__, "jax": jax_version, "numpy": np.__version__,
+                "python": platform.python_version()}
+    return {"versions": versions, "git_revision": revision}
+
+
+def _write_temp(folder: Path, name: str, write) -> Path:
+    """A hidden temp file in folder filled by write(file), flushed to disk, mode 0644 (mkstemp makes 0600)."""
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            os.chmod(tmp, 0o644)
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return Path(tmp)
+
+
+def _sha256(path: Path) -> str | None:
+    """Hex sha256 of a file's bytes (streamed), or None if it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            return hashlib.file_digest(f, "sha256").hexdigest()
+    except OSError:
+        return None
+
+
+def _recover(npz: Path, js: Path, prev: Path) -> None:
+    """Undo a save interrupted between its two renames: put back the .prev npz if it is the one the json names."""
+    if not prev.exists():
+        return
+    try:
+        sha = json.loads(js.read_text()).get("sha256")
+    except (OSError, ValueError, AttributeError):
+        sha = None
+    if sha is not None and _sha256(prev) == sha:
+        os.replace(prev, npz)
+    else:
+        prev.unlink(missing_ok=True)
+
+
+def _json_text(path: Path, doc: dict) -> str:
+    """doc as indented JSON, or a TypeError naming the file if it holds something JSON cannot store."""
+    try:
+        return json.dumps(doc, indent=2)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{path}: config and meta must be JSON-serialisable dicts ({e})") from None
+
+
+def write_pair(path: str | Path, arrays: dict[str, np.ndarray], doc: dict) -> Path:
+    """Atomically write path.npz (arrays) and path.json (doc + sha256 of the npz + provenance); returns the npz path."""
+    npz, js, prev = pair_paths(path)
+    _json_text(js, doc)  # fail before writing anything
+    npz.parent.mkdir(parents=True, exist_ok=True)
+    _recover(npz, js, prev)
+    tmps = [_write_temp(npz.parent, npz.name, lambda f: np.savez(f, **arrays))]
+    try:
+        text = _json_text(js, {**doc, "sha256": _sha256(tmps[0]), **provenance()})
+        tmps.append(_write_temp(npz.parent, js.name, lambda f: f.write(text.encode())))
+        if npz.exists() and js.exists():  # keep the npz the current json names until the new json is in place
+            try:
+                os.link(npz, prev)
+            except OSError:
+                os.replace(npz, prev)
+        os.replace(tmps[0], npz)
+        os.replace(tmps[1], js)
+    except BaseException:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+        if prev.exists():
+            os.replace(prev, npz)
+        raise
+    prev.unlink(missing_ok=True)
+    return npz
+
+
+def read_doc(path: str | Path, error: type[ValueError], fields: tuple[str, ...]) -> dict:
+    """The json sidecar of a pair, checked to be an object with these fields; raises error naming the file."""
+    js = pair_paths(path)[1]
+    try:
+        doc = json.loads(js.read_text())
+    except FileNotFoundError:
+        raise error(f"{js}: file not found") from None
+    except (OSError, ValueError) as e:
+        raise error(f"{js}: not valid JSON ({e})") from None
+    missing = [k for k in fields if not isinstance(doc, dict) or k not in doc]
+    if missing:
+        raise error(f"{js}: missing field(s) {missing}")
+    return doc
+
+
+def read_pair(path: str | Path, error: type[ValueError], fields: tuple[str, ...]) -> tuple[dict, dict[str, np.ndarray]]:
+    """(json doc, npz arrays) of a pair, checking the doc's fields and the npz sha256; raises error naming the file."""
+    npz, js, prev = pair_paths(path)
+    doc = read_doc(path, error, fields)
+    source = npz
+    if _sha256(npz) != doc["sha256"]:
+        if prev.exists() and _sha256(prev) == doc["sha256"]:  # a save was interrupted between its renames
+            source = prev
+        elif not npz.exists():
+            raise error(f"{npz}: file not found")
+        else:
+            raise error(f"{npz}: sha256 does not match {js.name} (corrupt or truncated file)")
+    try:
+        with np.load(source, allow_pickle=False) as f:
+            return doc, {k: f[k] for k in f.files}
+    except Exception as e:  # zipfile/format errors of a file whose hash matched a hand-edited json
+        raise error(f"{npz}: cannot be read as .npz ({e})") from None
+
+
+def _check_chain(shapes: list[tuple], obs_dim: int) -> str | None:
+    """Why these (w shape, b shape) pairs are not an obs_dim -> ... -> 2 MLP, or None if they are."""
+    n_in = obs_dim
+    for i, (w, b) in enumerate(shapes):
+        if len(w) != 2 or w[0] != n_in or tuple(b) != (w[1],):
+            return f"layer {i}: w {tuple(w)}, b {tuple(b)} do not follow an input of {n_in}"
+        n_in = w[1]
+    return None if shapes and n_in == 2 else f"last layer outputs {n_in}, expected 2"
+
+
+def save_policy(path: str | Path, actor_layers, obs_scale, action_low, action_high, config,
+                meta: dict | None = None) -> Path:
+    """Write an actor ([{"w": (n_in, n_out), "b": (n_out,)}, ...], jax or numpy) as path.npz + path.json."""
+    pairs = [(lay["w"], lay["b"]) if isinstance(lay, dict) else tuple(lay) for lay in actor_layers]
+    arrays = {}
+    for i, (w, b) in enumerate(pairs):
+        arrays[f"layer_{i}_w"], arrays[f"layer_{i}_b"] = np.asarray(w, np.float32), np.asarray(b, np.float32)
+    for name, v in (("obs_scale", obs_scale), ("action_low", action_low), ("action_high", action_high)):
+        arrays[name] = np.asarray(v, np.float32)
+    shapes = [(arrays[f"layer_{i}_w"].shape, arrays[f"layer_{i}_b"].shape) for i in range(len(pairs))]
+    why = _check_chain(shapes, arrays["obs_scale"].shape[0] if arrays["obs_scale"].ndim == 1 else -1)
+    if why or arrays["action_low"].shape != (2,) or arrays["action_high"].shape != (2,):
+        raise ValueError(f"save_policy: not an obs_dim -> 2 actor with (2,) action bounds: {why}")
+    config = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(config)
+    doc = {"format": FORMAT, "version": VERSION, "layers": [list(w) for w, _ in shapes], "config": config,
+           "meta": dict(meta or {})}
+    return write_pair(path, arrays, doc)
+
+
+@dataclass(frozen=True, eq=False)
+class NumpyActor:
+    """A deterministic DDPG actor in float32 NumPy: obs (..., obs_dim) -> (v [m/s], omega [rad/s])."""
+
+    layers: tuple[tuple[np.ndarray, np.ndarray], ...]  # ((w (n_in, n_out), b (n_out,)), ...) float32
+    obs_scale: np.ndarray  # (obs_dim,) float32 input scaling
+    action_low: np.ndarray  # (2,) float32 [m/s, rad/s]
+    action_high: np.ndarray  # (2,) float32 [m/s, rad/s]
+    config: dict  # environment configuration the actor was trained for (EnvConfig fields)
+    meta: dict  # free-form provenance written by the trainer
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of the flat observation the actor expects."""
+        return int(self.obs_scale.shape[0])
+
+    def normalized(self, obs) -> np.ndarray:
+        """(..., 2) float32 normalized action in [-1, 1]; mirrors networks.actor_apply."""
+        x = np.asarray(obs, np.float32)
+        if x.shape[-1:] != (self.obs_dim,):
+            raise ValueError(f"observation must end in ({self.obs_dim},), got shape {x.shape}")
+        x = x * self.obs_scale
+        for w, b in self.layers[:-1]:
+            x = np.maximum(x @ w + b, np.float32(0))
+        w, b = self.layers[-1]
+        return np.tanh(x @ w + b)
+
+    def act(self, obs) -> np.ndarray:
+        """(..., 2) float32 action (v [m/s], omega [rad/s]) for observations (..., obs_dim)."""
+        u = self.normalized(obs)
+        return self.action_low + (u + np.float32(1)) * np.float32(0.5) * (self.action_high - self.action_low)
+
+
+def load_policy(path: str | Path) -> NumpyActor:
+    """The NumpyActor stored at path (with or without suffix); PolicyFileError naming the file if it is not sound."""
+    doc, arrays = read_pair(path, PolicyFileError, ("format", "version", "layers", "config", "sha256"))
+    npz, js, _ = pair_paths(path)
+    if doc["format"] != FORMAT or doc["version"] != VERSION or not isinstance(doc["config"], dict):
+        raise PolicyFileError(f"{js}: format {doc['format']!r} version {doc['version']!r} with a config dict, "
+                              f"expected {FORMAT!r} version {VERSION}")
+    n = len(doc["layers"]) if isinstance(doc["layers"], list) else 0
+    names = [f"layer_{i}_{p}" for i in range(n) for p in "wb"] + ["obs_scale", "action_low", "action_high"]
+    missing, extra = sorted(set(names) - set(arrays)), sorted(set(arrays) - set(names))
+    if missing or extra:
+        raise PolicyFileError(f"{npz}: arrays do not match {js.name}: missing {missing}, extra {extra}")
+    bad = [k for k in names if arrays[k].dtype != np.float32]
+    if bad:
+        raise PolicyFileError(f"{npz}: arrays {bad} are not float32")
+    layers = tuple((arrays[f"layer_{i}_w"], arrays[f"layer_{i}_b"]) for i in range(n))
+    scale = arrays["obs_scale"]
+    why = _check_chain([(w.shape, b.shape) for w, b in layers], scale.shape[0] if scale.ndim == 1 else -1)
+    if why is None and [list(w.shape) for w, _ in layers] != doc["layers"]:
+        why = f"layer shapes differ from {js.name}"
+    if why or arrays["action_low"].shape != (2,) or arrays["action_high"].shape != (2,):
+        raise PolicyFileError(f"{npz}: not an obs_dim -> 2 actor with (2,) action bounds: {why}")
+    for a in arrays.values():
+        a.setflags(write=False)
+    return NumpyActor(layers, scale, arrays["action_low"], arrays["action_high"], dict(doc["config"]),
+                      dict(doc.get("meta") or {}))

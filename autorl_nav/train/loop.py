@@ -1,0 +1,105 @@
+"""train(cfg, hparams, key) -> TrainResult: compiled chunks of DDPG for a whole population, with held-out
+evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from autorl_nav.env.world_cache import get_world
+from autorl_nav.sim.grid import WorldConfig, cache_dir
+from autorl_nav.train.config import Hparams, TrainConfig
+from autorl_nav.train.ddpg import AgentState, chunk, init_agent
+from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
+
+EVAL_PATH_SEED = 1_000_003  # PF evaluation paths come from a pool that training never samples
+
+_chunk = jax.jit(jax.vmap(chunk, in_axes=(None, 0, None, 0)), static_argnums=0, donate_argnums=3)
+_init = jax.jit(jax.vmap(init_agent, in_axes=(None, 0, None, 0)), static_argnums=0)
+_evaluate = jax.jit(jax.vmap(evaluate, in_axes=(None, 0, 0, None, None)), static_argnums=0)
+
+
+class TrainResult(NamedTuple):
+    """Arrays only; K = population size, T = evaluation points."""
+
+    state: AgentState  # (K, ...) final agent states (actor, critic, replay, ...)
+    eval_steps: np.ndarray  # (T,) env steps per agent at each evaluation
+    curves: dict  # name -> (T, K): objective, objective_se, success, collision, shaped_return
+    failed: np.ndarray  # (K,) bool: diverged (NaN/inf) and stopped learning
+    wall_s: float
+
+
+def population_size(hp: Hparams) -> int:
+    """K for batched Hparams (leading axis on every leaf)."""
+    return int(np.shape(hp.actor_lr)[0])
+
+
+def enable_compilation_cache() -> None:
+    """Keep compiled XLA programs on disk so a second run of the same shapes skips compilation."""
+    jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "xla"))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def worlds(cfg: TrainConfig):
+    """(training world, evaluation world): the same building, PF evaluation paths from a separate pool."""
+    train = get_world(cfg.map, WorldConfig(robot_radius=cfg.env.robot_radius))
+    if cfg.env.task == "pf":
+        return train, get_world(cfg.map, WorldConfig(robot_radius=cfg.env.robot_radius, seed=EVAL_PATH_SEED))
+    return train, train
+
+
+def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
+          resume: bool = False, progress: bool = True, world=None, eval_world=None) -> TrainResult:
+    """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each."""
+    from autorl_nav.train import run_dir as rd  # noqa: F401 (writes files only when asked)
+
+    enable_compilation_cache()
+    t0 = time.perf_counter()
+    k = population_size(hparams)
+    if np.shape(jax.random.key_data(key))[0] != k:
+        raise ValueError(f"key must hold one key per agent: {k} agents, got shape {np.shape(jax.random.key_data(key))}")
+    if world is None:
+        world, eval_world = worlds(cfg)
+    eval_world = world if eval_world is None else eval_world
+    scenarios = eval_scenarios(cfg, jax.tree.map(lambda a: a[0], hparams.env), eval_world)
+    state = _init(cfg, hparams, world, key)
+    run = rd.RunDir(out_dir, cfg, hparams) if out_dir is not None else None
+    history: list[tuple[int, EvalStats]] = []
+    if run is not None and resume and run.has_checkpoint():
+        state, history = run.load(state)
+    per_chunk = cfg.iters_per_chunk * cfg.n_envs
+    n_chunks = -(-cfg.total_steps // per_chunk)
+    done_chunks = int(np.asarray(state.steps)[0]) // per_chunk
+    next_eval = (int(np.asarray(state.steps)[0]) // cfg.eval_every + 1) * cfg.eval_every
+    bar = tqdm(total=n_chunks * per_chunk * k, initial=done_chunks * per_chunk * k, unit="step", unit_scale=True,
+               desc=f"train {cfg.env.task} x{k}", disable=not progress, smoothing=0.1)
+    last_eval = history[-1][1] if history else None
+    for _ in range(done_chunks, n_chunks):
+        state, stats = _chunk(cfg, hparams, world, state)
+        steps = int(np.asarray(state.steps)[0])
+        train_success = float(np.asarray(stats.successes).sum() / max(int(np.asarray(stats.episodes).sum()), 1))
+        if run is not None:
+            run.log_chunk(steps, stats, time.perf_counter() - t0)
+        if steps >= next_eval or steps >= cfg.total_steps:
+            last_eval = jax.tree.map(np.asarray, _evaluate(cfg, state.actor, hparams.env, eval_world, scenarios))
+            history.append((steps, last_eval))
+            next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every
+            if run is not None:
+                run.log_eval(steps, last_eval, np.asarray(state.diverged), time.perf_counter() - t0)
+                run.save(state, history)
+        bar.update(per_chunk * k)
+        bar.set_postfix(train_success=f"{train_success:.2f}",
+                        eval_objective=f"{float(np.mean(last_eval.objective)):.2f}" if last_eval is not None else "-")
+    bar.close()
+    curves = {name: np.stack([getattr(e, name) for _, e in history]) for name in EvalStats._fields}
+    result = TrainResult(state=state, eval_steps=np.array([s for s, _ in history]), curves=curves,
+                         failed=np.asarray(state.diverged), wall_s=time.perf_counter() - t0)
+    if run is not None:
+        run.finish(result)
+    return result

@@ -1,0 +1,148 @@
+"""A training run directory: config.json, train.csv / eval.csv learning curves, TensorBoard events,
+the latest checkpoint, final policies and summary.json."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from autorl_nav.policies.networks import obs_scale
+from autorl_nav.train.config import Hparams, TrainConfig
+from autorl_nav.train.evaluate import EvalStats
+
+TRAIN_COLUMNS = ("env_steps", "agent", "wall_s", "episodes", "train_success", "train_return", "critic_loss",
+                 "actor_loss", "q_mean")
+EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
+
+
+def config_dict(cfg: TrainConfig) -> dict:
+    """TrainConfig as plain JSON data."""
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def hparams_dict(hp: Hparams) -> dict:
+    """Population hparams as nested lists (agent axis first)."""
+    env = {k: np.asarray(v).tolist() for k, v in hp.env._asdict().items()}
+    return {"env": env, **{k: np.asarray(v).tolist() for k, v in hp._asdict().items() if k != "env"}}
+
+
+class RunDir:
+    """Writes one run's files; every file is either appended row by row or replaced atomically."""
+
+    def __init__(self, root: str | Path, cfg: TrainConfig, hp: Hparams):
+        self.root = Path(root)
+        self.cfg, self.hp = cfg, hp
+        self.k = int(np.shape(hp.actor_lr)[0])
+        self.root.mkdir(parents=True, exist_ok=True)
+        (self.root / "config.json").write_text(json.dumps({"train": config_dict(cfg), "hparams": hparams_dict(hp)},
+                                                          indent=1))
+        self._tb = None
+
+    # --- learning curves --------------------------------------------------------------------------
+    def _append(self, name: str, columns: tuple, rows: list[dict]) -> None:
+        """Append rows to a CSV file, writing the header first if the file is new."""
+        path = self.root / name
+        new = not path.exists()
+        with path.open("a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=columns)
+            if new:
+                w.writeheader()
+            w.writerows(rows)
+
+    def writers(self):
+        """One TensorBoard SummaryWriter per agent under tb/agent_<i>."""
+        if self._tb is None:
+            from tensorboardX import SummaryWriter
+
+            self._tb = [SummaryWriter(str(self.root / "tb" / f"agent_{i}")) for i in range(self.k)]
+        return self._tb
+
+    def log_chunk(self, steps: int, stats, wall_s: float) -> None:
+        """Training statistics of the last chunk, per agent."""
+        s = jax.tree.map(np.asarray, stats)
+        rows = []
+        for i in range(self.k):
+            eps = int(s.episodes[i])
+            row = dict(env_steps=steps, agent=i, wall_s=round(wall_s, 2), episodes=eps,
+                       train_success=float(s.successes[i]) / max(eps, 1), train_return=float(s.return_sum[i]) / max(eps, 1),
+                       critic_loss=float(s.critic_loss[i]), actor_loss=float(s.actor_loss[i]), q_mean=float(s.q_mean[i]))
+            rows.append(row)
+            for key in TRAIN_COLUMNS[3:]:
+                self.writers()[i].add_scalar(f"train/{key}", row[key], steps)
+        self._append("train.csv", TRAIN_COLUMNS, rows)
+
+    def log_eval(self, steps: int, ev: EvalStats, failed: np.ndarray, wall_s: float) -> None:
+        """One evaluation of every agent."""
+        rows = []
+        for i in range(self.k):
+            row = dict(env_steps=steps, agent=i, wall_s=round(wall_s, 2), failed=bool(failed[i]),
+                       **{f: float(np.asarray(getattr(ev, f))[i]) for f in EvalStats._fields})
+            rows.append(row)
+            for f in EvalStats._fields:
+                self.writers()[i].add_scalar(f"eval/{f}", row[f], steps)
+            self.writers()[i].flush()
+        self._append("eval.csv", EVAL_COLUMNS, rows)
+
+    # --- checkpoints ------------------------------------------------------------------------------
+    def has_checkpoint(self) -> bool:
+        """A complete latest checkpoint exists."""
+        return (self.root / "checkpoint.json").exists()
+
+    def save(self, state, history: list) -> None:
+        """Replace the latest checkpoint (the whole population state, replay memory included)."""
+        from autorl_nav.train.checkpoint import save_checkpoint
+
+        meta = {"config": config_dict(self.cfg), "hparams": hparams_dict(self.hp),
+                "steps": int(np.asarray(state.steps)[0]),
+                "history": [[s, {f: np.asarray(getattr(e, f)).tolist() for f in EvalStats._fields}] for s, e in history]}
+        save_checkpoint(self.root / "checkpoint", state, meta)
+
+    def load(self, template):
+        """(state, history) from the latest checkpoint; refuses one made with another config or population."""
+        from autorl_nav.train.checkpoint import CheckpointError, load_checkpoint, read_meta
+
+        path = self.root / "checkpoint"
+        meta = read_meta(path)
+        if meta.get("config") != config_dict(self.cfg) or meta.get("hparams") != hparams_dict(self.hp):
+            raise CheckpointError(f"{path}.json: made with a different config or hparams than this run's "
+                                  f"(see {self.root / 'config.json'}); start a new run directory instead")
+        state, meta = load_checkpoint(path, template)
+        steps = meta["steps"]
+        history = [(s, EvalStats(**{f: np.asarray(v) for f, v in e.items()})) for s, e in meta["history"]]
+        for name in ("train.csv", "eval.csv"):  # drop rows written after the checkpoint
+            p = self.root / name
+            if p.exists():
+                rows = [r for r in csv.DictReader(p.open()) if int(r["env_steps"]) <= steps]
+                p.unlink()
+                self._append(name, TRAIN_COLUMNS if name == "train.csv" else EVAL_COLUMNS, rows)
+        return state, history
+
+    # --- results ----------------------------------------------------------------------------------
+    def finish(self, result) -> None:
+        """Save each agent's final actor (NumPy-loadable), summary.json and the learning-curve figure."""
+        from autorl_nav.eval.plots import plot_learning_curves
+        from autorl_nav.policies.saved import save_policy
+
+        env = self.cfg.env
+        low, high = np.array([env.v_min, -env.w_max]), np.array([env.v_max, env.w_max])
+        policies = []
+        for i in range(self.k):
+            actor = jax.tree.map(lambda a: np.asarray(a[i]), result.state.actor)
+            p = save_policy(self.root / "policies" / f"agent_{i}", actor, obs_scale(env), low, high,
+                            dataclasses.asdict(env), meta={"agent": i, "failed": bool(result.failed[i])})
+            policies.append(str(p))
+        final = {name: np.asarray(v[-1]).tolist() for name, v in result.curves.items()} if len(result.eval_steps) else {}
+        summary = {"agents": self.k, "env_steps_per_agent": int(np.asarray(result.state.steps)[0]),
+                   "wall_s": round(result.wall_s, 1), "failed": result.failed.tolist(), "final_eval": final,
+                   "policies": policies}
+        (self.root / "summary.json").write_text(json.dumps(summary, indent=1))
+        if len(result.eval_steps):
+            plot_learning_curves(self.root / "eval.csv", self.root / "learning_curves")
+        if self._tb is not None:
+            for w in self._tb:
+                w.close()

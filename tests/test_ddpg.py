@@ -1,0 +1,133 @@
+"""DDPG: replay stacks match the env's, probe environments with known Q, determinism, populations, divergence."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from autorl_nav.env.config import make_config
+from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
+from autorl_nav.train.ddpg import chunk, init_agent, iteration, update
+from autorl_nav.train.replay import Replay, _stack, init_replay, replay_bytes, sample
+from autorl_nav.policies.networks import critic_apply, obs_scale
+
+TINY = dict(n_envs=4, buffer_size=4_000, batch_size=64, updates_per_iter=1, learning_starts=64, total_steps=4_000,
+            iters_per_chunk=20, eval_episodes=8, eval_max_steps=100)
+
+
+def _cfg(**kw):
+    return TrainConfig(env=make_config("p2p"), **{**TINY, **kw})
+
+
+def test_replay_rebuilds_the_stacked_observations_the_env_returned(room_world):
+    cfg = _cfg(learning_starts=10_000, updates_per_iter=0)
+    hp = make_hparams("p2p", max_steps=7)  # short episodes: many resets inside the stored window
+    st = init_agent(cfg, hp, room_world, jax.random.key(0))
+    seen = []
+    step = jax.jit(lambda s: iteration(cfg, hp, room_world, s)[0])
+    for _ in range(30):
+        seen.append(np.asarray(st.obs))
+        st = step(st)
+    env_idx = jnp.repeat(jnp.arange(cfg.n_envs), 30)
+    steps = jnp.tile(jnp.arange(30), cfg.n_envs)
+    rebuilt = np.asarray(_stack(st.replay, env_idx, steps, cfg.env.history))
+    expect = np.stack(seen, 1).reshape(-1, cfg.env.obs_dim)
+    assert np.array_equal(rebuilt, expect)
+    b = sample(st.replay, jax.random.key(1), 256, cfg.env.history)
+    assert float(b.weight.min()) == 0.0 and float(b.weight.max()) == 1.0  # autoreset steps are masked out
+
+
+def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb():
+    frame_dim = make_config("p2p").frame_dim
+    per_agent = replay_bytes(n_envs=8, capacity=1_000_000 // 8, frame_dim=frame_dim)
+    assert 16 * per_agent < 12e9
+    rb = jax.eval_shape(lambda: init_replay(8, 125_000, frame_dim))
+    actual = sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(rb))
+    assert abs(actual - per_agent) <= 16  # replay_bytes counts what init_replay allocates
+
+
+def _probe_state(cfg, hp, world, frames, rewards, terminated, valid, start):
+    """An agent whose replay holds one fixed transition sequence in every env slot."""
+    st = init_agent(cfg, hp, world, jax.random.key(0))
+    e, c = cfg.n_envs, cfg.capacity_per_env
+    reps = c // len(rewards)
+    tile = lambda a: jnp.asarray(np.tile(np.asarray(a), (e, reps) + (1,) * (np.ndim(a) - 1)))
+    n = reps * len(rewards)
+    starts = np.concatenate([np.asarray(start) + i * len(rewards) for i in range(reps)])
+    rb = Replay(frames=tile(frames)[:, :n], actions=jnp.zeros((e, n, 2)), rewards=tile(rewards)[:, :n],
+                terminated=tile(terminated)[:, :n], valid=tile(valid)[:, :n],
+                start=jnp.asarray(np.tile(starts, (e, 1)), jnp.int32), count=jnp.int32(n))
+    pad = lambda a, b: jnp.concatenate([a, b[:, n:]], 1)
+    rb = rb._replace(frames=pad(rb.frames, st.replay.frames), actions=pad(rb.actions, st.replay.actions),
+                     rewards=pad(rb.rewards, st.replay.rewards), terminated=pad(rb.terminated, st.replay.terminated),
+                     valid=pad(rb.valid, st.replay.valid), start=pad(rb.start, st.replay.start))
+    return st._replace(replay=rb)
+
+
+def _train_updates(cfg, hp, st, n):
+    run = jax.jit(lambda s, k: jax.lax.scan(lambda s, k: update(cfg, hp, s, k), s, jax.random.split(k, n))[0])
+    return run(st, jax.random.key(1))
+
+
+@pytest.mark.parametrize("case", ["one_step", "two_step"])
+def test_critic_learns_the_known_q_of_probe_environments(case, room_world):
+    cfg = TrainConfig(env=make_config("p2p", history=1), **{**TINY, "buffer_size": 3 * 4 * 50, "batch_size": 128})
+    hp = make_hparams("p2p", gamma=0.9, critic_lr=3e-3, actor_lr=1e-6)
+    f = cfg.env.frame_dim
+    a, b, t = np.full(f, 0.2, np.float32), np.full(f, 0.8, np.float32), np.zeros(f, np.float32)
+    if case == "one_step":  # every transition: reward 1, then the episode ends
+        st = _probe_state(cfg, hp, room_world, [a, t], [1.0, 0.0], [True, False], [True, False], [0, 0])
+        checks = [(a, 1.0)]
+    else:  # A -(0)-> B -(1)-> end: Q(A) = gamma, Q(B) = 1
+        st = _probe_state(cfg, hp, room_world, [a, b, t], [0.0, 1.0, 0.0], [False, True, False], [True, True, False],
+                          [0, 0, 0])
+        checks = [(a, 0.9), (b, 1.0)]
+    st = _train_updates(cfg, hp, st, 3000)
+    scale = jnp.asarray(obs_scale(cfg.env))
+    for obs, q in checks:
+        got = critic_apply(st.critic, jnp.tile(jnp.asarray(obs), (16, 1)), jax.random.uniform(jax.random.key(2), (16, 2), minval=-1, maxval=1), scale)
+        assert np.allclose(np.asarray(got), q, atol=0.05), (case, q, np.asarray(got))
+
+
+def _short_run(cfg, hps, keys, world, chunks=3):
+    st = jax.vmap(init_agent, in_axes=(None, 0, None, 0))(cfg, hps, world, keys)
+    f = jax.jit(jax.vmap(chunk, in_axes=(None, 0, None, 0)), static_argnums=0)
+    for _ in range(chunks):
+        st, _ = f(cfg, hps, world, st)
+    return st
+
+
+def test_same_key_same_parameters_bit_for_bit(room_world):
+    cfg = _cfg()
+    hps = stack_hparams([make_hparams("p2p")])
+    keys = jax.random.split(jax.random.key(3), 1)
+    a, b = _short_run(cfg, hps, keys, room_world), _short_run(cfg, hps, keys, room_world)
+    for x, y in zip(jax.tree.leaves(a.actor) + jax.tree.leaves(a.critic), jax.tree.leaves(b.actor) + jax.tree.leaves(b.critic)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    assert int(a.updates[0]) == 45  # (60 iterations x 4 envs - 64 warm-up steps) / 4 + 1
+
+
+def test_population_equals_separate_runs(room_world):
+    cfg = _cfg()
+    items = [make_hparams("p2p", actor_lr=3e-4), make_hparams("p2p", actor_lr=1e-3, sigma_lidar=0.0)]
+    keys = jax.random.split(jax.random.key(4), 2)
+    together = _short_run(cfg, stack_hparams(items), keys, room_world)
+    for i, hp in enumerate(items):
+        alone = _short_run(cfg, stack_hparams([hp]), keys[i : i + 1], room_world)
+        for x, y in zip(jax.tree.leaves(together.actor), jax.tree.leaves(alone.actor)):
+            assert np.allclose(np.asarray(x)[i], np.asarray(y)[0], atol=1e-5)
+        assert np.allclose(np.asarray(together.replay.actions)[i], np.asarray(alone.replay.actions)[0], atol=1e-4)
+
+
+def test_a_diverging_agent_stops_and_the_others_go_on(room_world):
+    cfg = _cfg()
+    good = make_hparams("p2p")
+    bad = make_hparams("p2p", critic_lr=1.0, actor_lr=1.0)._replace(critic_lr=jnp.float32(1e38))
+    keys = jax.random.split(jax.random.key(5), 2)
+    st = _short_run(cfg, stack_hparams([good, bad]), keys, room_world)
+    assert not bool(st.diverged[0]) and bool(st.diverged[1])
+    for leaf in jax.tree.leaves(st.actor) + jax.tree.leaves(st.critic):
+        assert np.isfinite(np.asarray(leaf)).all()  # the failed agent keeps its last finite parameters
+    alone = _short_run(cfg, stack_hparams([good]), keys[:1], room_world)
+    for x, y in zip(jax.tree.leaves(st.actor), jax.tree.leaves(alone.actor)):
+        assert np.allclose(np.asarray(x)[0], np.asarray(y)[0], atol=1e-5)

@@ -1,0 +1,76 @@
+"""The training loop: run directory contents, resume after a crash equals an uninterrupted run, bad checkpoints."""
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from autorl_nav.env.config import make_config
+from autorl_nav.policies.saved import load_policy
+from autorl_nav.train import loop
+from autorl_nav.train.checkpoint import CheckpointError
+from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
+
+CFG = TrainConfig(env=make_config("p2p"), n_envs=4, buffer_size=2_000, batch_size=32, updates_per_iter=1,
+                  learning_starts=40, total_steps=480, iters_per_chunk=20, eval_every=160, eval_episodes=4,
+                  eval_max_steps=60)
+
+
+def _run(tmp, room_world, **kw):
+    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=1e-3)])
+    keys = jax.random.split(jax.random.key(0), 2)
+    return loop.train(CFG, hp, keys, out_dir=tmp, world=room_world, progress=False, **kw)
+
+
+def test_run_directory_holds_curves_checkpoint_policies_and_summary(tmp_path, room_world):
+    res = _run(tmp_path, room_world)
+    assert res.eval_steps.tolist() == [160, 320, 480] and res.curves["objective"].shape == (3, 2)
+    for name in ("config.json", "train.csv", "eval.csv", "checkpoint.npz", "checkpoint.json", "summary.json",
+                 "learning_curves.png", "policies/agent_0.npz", "policies/agent_1.json"):
+        assert (tmp_path / name).exists(), name
+    assert len(list((tmp_path / "tb" / "agent_1").glob("events.out.tfevents.*"))) == 1
+    rows = (tmp_path / "eval.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 3 * 2
+    actor = load_policy(tmp_path / "policies" / "agent_0")
+    obs = np.zeros(CFG.env.obs_dim, np.float32)
+    assert actor.act(obs).shape == (2,)
+    assert json.loads((tmp_path / "summary.json").read_text())["agents"] == 2
+
+
+def test_resume_after_a_crash_equals_an_uninterrupted_run(tmp_path, room_world, monkeypatch):
+    full = _run(tmp_path / "full", room_world)
+    real_chunk, calls = loop._chunk, []
+
+    def crashing(*args):
+        calls.append(1)
+        if len(calls) == 5:  # 80 steps a chunk: after the checkpoint at 320 steps, before the end
+            raise KeyboardInterrupt
+        return real_chunk(*args)
+
+    monkeypatch.setattr(loop, "_chunk", crashing)
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path / "cut", room_world)
+    monkeypatch.setattr(loop, "_chunk", real_chunk)
+    resumed = _run(tmp_path / "cut", room_world, resume=True)
+    assert resumed.eval_steps.tolist() == full.eval_steps.tolist()
+    for a, b in zip(jax.tree.leaves(full.state.actor), jax.tree.leaves(resumed.state.actor)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    rows = (tmp_path / "cut" / "eval.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 3 * 2  # no duplicated evaluation rows
+
+
+def test_resume_refuses_a_checkpoint_of_another_config(tmp_path, room_world):
+    _run(tmp_path, room_world)
+    other = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=5e-4)])
+    with pytest.raises(CheckpointError, match="different config"):
+        loop.train(CFG, other, jax.random.split(jax.random.key(0), 2), out_dir=tmp_path, world=room_world,
+                   progress=False, resume=True)
+
+
+def test_resume_refuses_a_corrupt_checkpoint(tmp_path, room_world):
+    _run(tmp_path, room_world)
+    data = (tmp_path / "checkpoint.npz").read_bytes()
+    (tmp_path / "checkpoint.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="checkpoint"):
+        _run(tmp_path, room_world, resume=True)
