@@ -18,7 +18,7 @@ CFG = TrainConfig(env=make_config("p2p"), n_envs=4, buffer_size=2_000, batch_siz
 
 
 def _run(tmp, room_world, **kw):
-    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=1e-3)])
+    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=3e-4)])
     keys = jax.random.split(jax.random.key(0), 2)
     return loop.train(CFG, hp, keys, out_dir=tmp, world=room_world, progress=False, **kw)
 

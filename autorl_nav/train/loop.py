@@ -55,8 +55,10 @@ def worlds(cfg: TrainConfig):
 
 
 def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
-          resume: bool = False, progress: bool = True, world=None, eval_world=None) -> TrainResult:
-    """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each."""
+          resume: bool = False, progress: bool = True, world=None, eval_world=None,
+          max_wall_s: float | None = None) -> TrainResult:
+    """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each,
+    or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk)."""
     from autorl_nav.train import run_dir as rd  # noqa: F401 (writes files only when asked)
 
     enable_compilation_cache()
@@ -86,7 +88,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         train_success = float(np.asarray(stats.successes).sum() / max(int(np.asarray(stats.episodes).sum()), 1))
         if run is not None:
             run.log_chunk(steps, stats, time.perf_counter() - t0)
-        if steps >= next_eval or steps >= cfg.total_steps:
+        out_of_time = max_wall_s is not None and time.perf_counter() - t0 >= max_wall_s
+        if steps >= next_eval or steps >= cfg.total_steps or out_of_time:
             last_eval = jax.tree.map(np.asarray, _evaluate(cfg, state.actor, hparams.env, eval_world, scenarios))
             history.append((steps, last_eval))
             next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every
@@ -96,6 +99,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         bar.update(per_chunk * k)
         bar.set_postfix(train_success=f"{train_success:.2f}",
                         eval_objective=f"{float(np.mean(last_eval.objective)):.2f}" if last_eval is not None else "-")
+        if out_of_time:
+            break
     bar.close()
     curves = {name: np.stack([getattr(e, name) for _, e in history]) for name in EvalStats._fields}
     result = TrainResult(state=state, eval_steps=np.array([s for s, _ in history]), curves=curves,

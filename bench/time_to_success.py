@@ -1,0 +1,155 @@
+"""Time to success: hand-tuned DDPG (ours, a population of seeds) against SB3 DDPG on P2P in train_gdc3_wing.
+
+Prints one JSON line per method: held-out success against wall-clock time and env steps, the time to the
+paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
+bench/out/time_to_success.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from autorl_nav.env.config import eval_params  # noqa: E402
+from autorl_nav.env.env import NavEnv  # noqa: E402
+from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
+from autorl_nav.train.loop import train, worlds  # noqa: E402
+
+TARGET = 0.54  # the paper's hand-tuned P2P training objective
+MAP = "train_gdc3_wing"
+
+
+def first_time(points: list[tuple[float, int, float]], target: float):
+    """(wall_s, env_steps) of the first evaluation at or above target, else None."""
+    return next(((w, s) for w, s, v in points if v >= target), None)
+
+
+def run_ours(preset: str, seeds: int, minutes: float, eval_every: int) -> dict:
+    """Our DDPG population under a wall-clock budget; points are (wall_s, env steps per agent, mean success)."""
+    cfg = make_train_config("p2p", preset, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100)
+    hp = stack_hparams([make_hparams("p2p", preset)] * seeds)
+    keys = jax.vmap(jax.random.key)(jnp.arange(seeds))
+    with tempfile.TemporaryDirectory() as tmp:
+        res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60)
+        rows = list(csv.DictReader((Path(tmp) / "eval.csv").open()))
+    steps = sorted({int(r["env_steps"]) for r in rows})
+    points, spread = [], []
+    for s in steps:
+        vals = [float(r["success"]) for r in rows if int(r["env_steps"]) == s]
+        wall = max(float(r["wall_s"]) for r in rows if int(r["env_steps"]) == s)
+        points.append((wall, s, float(np.mean(vals))))
+        spread.append(float(np.std(vals)))
+    return {"method": f"ours-ddpg-{preset}", "seeds": seeds, "points": points, "final_success_std": spread[-1],
+            "final_per_seed": res.curves["success"][-1].tolist()}
+
+
+def sb3_success(model, cfg, params, world, scenarios, steps: int) -> float:
+    """Success of an SB3 policy on our held-out scenarios under evaluation rules (all episodes in one batch)."""
+    env = NavEnv(cfg.env)
+    strict = eval_params(params, steps)
+    n = scenarios.pose.shape[0]
+    keys = jax.random.split(jax.random.key(7), n)
+    state, obs = jax.vmap(env.reset_to, in_axes=(0, None, None, 0))(keys, strict, world, scenarios)
+    step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None, None)))
+    success, ended = np.zeros(n, bool), np.zeros(n, bool)
+    for t in range(steps):
+        action, _ = model.predict(np.asarray(obs), deterministic=True)
+        state, obs, r, te, tr, info = step(jax.random.split(jax.random.key(t), n), state, jnp.asarray(action), strict, world)
+        success |= ~ended & np.asarray(info.success)
+        ended |= np.asarray(te | tr)
+        if ended.all():
+            break
+    return float(success.mean())
+
+
+def run_sb3(minutes: float, eval_every: int) -> dict:
+    """SB3 DDPG with the same networks, batch, update ratio and exploration, under the same wall-clock budget."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    import autorl_nav  # noqa: F401
+
+    torch.set_num_threads(2)
+    cfg = make_train_config("p2p", map=MAP, eval_episodes=100)
+    params = make_hparams("p2p").env
+    world, eval_world = worlds(cfg)
+    scenarios = eval_scenarios(cfg, params, eval_world)
+    env = gym.make("autorl_nav/P2P-v0", map=MAP)
+    half = (env.action_space.high - env.action_space.low) / 2
+    model = DDPG("MlpPolicy", env, learning_rate=1e-3, batch_size=cfg.batch_size, buffer_size=cfg.buffer_size,
+                 learning_starts=cfg.learning_starts, gamma=0.99, tau=0.005,
+                 train_freq=cfg.n_envs // cfg.updates_per_iter, gradient_steps=1,
+                 action_noise=NormalActionNoise(np.zeros(2), 0.2 * half),
+                 policy_kwargs={"net_arch": {"pi": list(cfg.actor_widths), "qf": [*cfg.critic_embed, *cfg.critic_joint]}},
+                 seed=0, verbose=0)
+    t0, spent_eval, points, steps = time.perf_counter(), 0.0, [], 0
+    while time.perf_counter() - t0 - spent_eval < minutes * 60:
+        model.learn(total_timesteps=eval_every, reset_num_timesteps=False)
+        steps += eval_every
+        e0 = time.perf_counter()
+        points.append((round(e0 - t0 - spent_eval, 1), steps, sb3_success(model, cfg, params, eval_world, scenarios, 500)))
+        spent_eval += time.perf_counter() - e0
+        print(f"[sb3] {points[-1]}", file=sys.stderr, flush=True)
+    return {"method": "sb3-ddpg", "seeds": 1, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
+
+
+def plot(results: list[dict], out: Path) -> None:
+    """Success against wall-clock minutes, one line per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for r in results:
+        w, _, v = np.array(r["points"]).T
+        ax.plot(w / 60, v, marker="o", ms=3, label=f"{r['method']} ({r['seeds']} seed{'s' * (r['seeds'] > 1)})")
+    ax.axhline(TARGET, ls="--", color="gray", label="paper hand-tuned (0.54)")
+    ax.set_xlabel("wall-clock [min], 2 CPU cores")
+    ax.set_ylabel("held-out success (0.25 m, first collision ends)")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+
+
+def main() -> None:
+    """Run the methods one after the other (never side by side: they share the 2 cores)."""
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--minutes", type=float, default=30.0)
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--eval-every", type=int, default=25_000)
+    p.add_argument("--presets", default="default,paper")
+    p.add_argument("--no-sb3", action="store_true")
+    args = p.parse_args()
+    results = [run_ours(preset, args.seeds, args.minutes, args.eval_every) for preset in args.presets.split(",")]
+    if not args.no_sb3:
+        results.append(run_sb3(args.minutes, args.eval_every))
+    for r in results:
+        hit = first_time(r["points"], TARGET)
+        print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,
+                          "final_success": r["points"][-1][2], "final_env_steps": r["points"][-1][1],
+                          "time_to_0.54_s": hit[0] if hit else None, "steps_to_0.54": hit[1] if hit else None,
+                          **{k: v for k, v in r.items() if k not in ("method", "seeds")}}))
+    plot(results, ROOT / "bench" / "out" / "time_to_success.png")
+
+
+if __name__ == "__main__":
+    main()
