@@ -182,12 +182,14 @@ def _cached(key: tuple, compute):
         pass  # missing or damaged: recompute
     value = compute()
     arrays = value if isinstance(value, tuple) else (value,)
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
         with os.fdopen(fd, "wb") as f:
             np.savez_compressed(f, **{f"a{i}": a for i, a in enumerate(arrays)})
         os.replace(tmp, path)
-    except OSError:
-        pass  # a read-only home still works, just without the cache
+    except OSError:  # a read-only home still works, just without the cache
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
     return value

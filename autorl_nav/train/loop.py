@@ -16,6 +16,7 @@ from autorl_nav.env.world_cache import get_world
 from autorl_nav.sim.grid import WorldConfig, cache_dir
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.ddpg import AgentState, chunk, init_agent
+from autorl_nav.train.run_dir import RunDir
 from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
 
 EVAL_PATH_SEED = 1_000_003  # PF evaluation paths come from a pool that training never samples
@@ -59,8 +60,6 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
           max_wall_s: float | None = None) -> TrainResult:
     """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each,
     or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk)."""
-    from autorl_nav.train import run_dir as rd  # noqa: F401 (writes files only when asked)
-
     enable_compilation_cache()
     t0 = time.perf_counter()
     k = population_size(hparams)
@@ -71,7 +70,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     eval_world = world if eval_world is None else eval_world
     scenarios = eval_scenarios(cfg, jax.tree.map(lambda a: a[0], hparams.env), eval_world)
     state = _init(cfg, hparams, world, key)
-    run = rd.RunDir(out_dir, cfg, hparams) if out_dir is not None else None
+    run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
     history: list[tuple[int, EvalStats]] = []
     if run is not None and resume and run.has_checkpoint():
         state, history = run.load(state)
