@@ -1,0 +1,221 @@
+"""DDPG training throughput of the vmapped population trainer vs Stable-Baselines3 DDPG on the same env and networks;
+prints one JSON line per population size K.
+
+Run from the repository root: python bench/train_throughput.py   (progress goes to stderr; ~4 min on 2 CPU cores)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import gymnasium as gym  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+import autorl_nav  # noqa: E402,F401  (registers autorl_nav/P2P-v0)
+from autorl_nav.policies.networks import mlp_flops  # noqa: E402
+from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
+from autorl_nav.train.loop import _chunk, _init, worlds  # noqa: E402
+
+MAP = "train_gdc3_wing"
+POPULATIONS = (1, 16)
+ITERS_PER_CALL = 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200 updates per agent
+REPEATS = 5  # timed calls per population and buffer state
+GEMM_N, GEMM_REPEATS = 2048, 10
+SB3_WARMUP, SB3_STEPS, SB3_REPEATS = 500, 1000, 3  # env steps: untimed, then timed blocks of model.learn
+EPISODE = 100  # steps per synthetic episode in the pre-filled replay (sets `start`, the episode's first step)
+
+
+def sig(v: float, digits: int = 3) -> float:
+    """v rounded to a few significant digits, for the JSON line."""
+    return float(f"{v:.{digits}g}")
+
+
+def log(msg: str) -> None:
+    """Progress to stderr (stdout carries only the JSON lines)."""
+    print(f"[train_throughput] {msg}", file=sys.stderr, flush=True)
+
+
+def analytic_flops(cfg: TrainConfig) -> int:
+    """Matmul FLOPs (2 per multiply-add, biases and elementwise ops not counted) of one DDPG update of one agent.
+
+    A dense layer's forward, its weight gradient and its input gradient cost the same; the first layer of a network
+    fed by data needs no input gradient. Counted: target actor + target critic forward on next_obs; critic forward,
+    weight gradients and input gradients back to the embedding's second layer (the joint layers' input includes h);
+    actor forward, fresh critic forward, input gradients through the joint layers to the action, actor weight
+    gradients and input gradients down to its second layer. The critic embedding is not differentiated in the
+    actor loss (it depends on obs only), so XLA drops that backward pass and it is not counted.
+    """
+    b, o = cfg.batch_size, cfg.env.obs_dim
+    actor = (o, *cfg.actor_widths, 2)
+    embed = (o, *cfg.critic_embed)
+    joint = (cfg.critic_embed[-1] + 2, *cfg.critic_joint, 1)
+    fa, fe, fj = mlp_flops(actor, b), mlp_flops(embed, b), mlp_flops(joint, b)
+    target = fa + fe + fj
+    critic = (fe + fj) + (fe + fj) + mlp_flops(embed[1:], b) + fj
+    actor_step = fa + (fe + fj) + fj + fa + mlp_flops(actor[1:], b)
+    return target + critic + actor_step
+
+
+def xla_flops(cfg: TrainConfig, world) -> float:
+    """FLOPs XLA's cost analysis counts for one jitted update of one agent (matmuls plus elementwise, Adam, ...)."""
+    hp = make_hparams("p2p")
+    st = jax.eval_shape(lambda k: init_agent(cfg, hp, world, k), jax.random.key(0))
+    ca = jax.jit(lambda h, s, k: update(cfg, h, s, k)).lower(hp, st, jax.random.key(1)).compile().cost_analysis()
+    return float((ca[0] if isinstance(ca, list) else ca)["flops"])
+
+
+def gemm_gflops() -> dict:
+    """Best GFLOP/s of a GEMM_N^3 float32 matmul in JAX and in torch (2 threads)."""
+    n = GEMM_N
+    a, b = jax.random.normal(jax.random.key(0), (2, n, n))
+    mm = jax.jit(jnp.matmul)
+    mm(a, b).block_until_ready()
+    ta, tb = torch.randn(n, n), torch.randn(n, n)
+    ta @ tb
+    out = {}
+    for name, fn in (("jax", lambda: mm(a, b).block_until_ready()), ("torch", lambda: ta @ tb)):
+        ts = []
+        for _ in range(GEMM_REPEATS):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        out[name] = 2 * n**3 / min(ts) / 1e9
+    return out
+
+
+def prefill(st, cfg: TrainConfig):
+    """The replay as it is for most of a run: every slot written (the real frames of the first call tiled over the
+    capacity), episodes of EPISODE steps, so batches are drawn from the whole buffer (a realistic memory footprint
+    for the gathers) instead of the few cache-resident slots a fresh buffer holds."""
+    rb = st.replay
+    n = int(np.asarray(rb.count).max())
+    cap = cfg.capacity_per_env
+    src = jnp.arange(cap) % n
+    step = jnp.arange(cap)
+    tile = lambda x: x[:, :, src]
+    start = jnp.broadcast_to((step // EPISODE) * EPISODE, rb.start.shape)
+    replay = rb._replace(frames=tile(rb.frames), actions=tile(rb.actions), rewards=tile(rb.rewards),
+                         terminated=jnp.zeros_like(rb.terminated), valid=jnp.ones_like(rb.valid),
+                         start=start, count=jnp.full_like(rb.count, cap))
+    return st._replace(replay=replay)
+
+
+def time_calls(cfg, hp, world, st):
+    """REPEATS timed calls of the trainer's jitted vmap(chunk); returns (state, seconds per call)."""
+    ts = []
+    for _ in range(REPEATS):
+        t = time.perf_counter()
+        st, _ = _chunk(cfg, hp, world, st)
+        jax.block_until_ready(st)
+        ts.append(time.perf_counter() - t)
+    return st, ts
+
+
+def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
+    """Env steps and updates per second of a K-agent population (totals over the population), after compilation."""
+    hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (1 + 0.1 * i)) for i in range(k)])
+    st = _init(cfg, hp, world, jax.random.split(jax.random.key(0), k))
+    t = time.perf_counter()
+    st, _ = _chunk(cfg, hp, world, st)
+    jax.block_until_ready(st)
+    compile_s = time.perf_counter() - t
+    st, fresh = time_calls(cfg, hp, world, st)
+    st = prefill(st, cfg)
+    st, full = time_calls(cfg, hp, world, st)
+    failed = int(np.asarray(st.diverged).sum())
+    per_call_steps = k * ITERS_PER_CALL * cfg.n_envs
+    per_call_updates = k * ITERS_PER_CALL * cfg.updates_per_iter
+    log(f"K={k}: compile+first call {compile_s:.1f} s; fresh-buffer calls {[round(x, 2) for x in fresh]} s; "
+        f"full-buffer calls {[round(x, 2) for x in full]} s; diverged agents {failed}")
+    return dict(env_steps_per_s=per_call_steps / min(full), updates_per_s=per_call_updates / min(full),
+                env_steps_per_s_median=per_call_steps / statistics.median(full),
+                updates_per_s_median=per_call_updates / statistics.median(full),
+                env_steps_per_s_fresh_buffer=per_call_steps / min(fresh),
+                updates_per_s_fresh_buffer=per_call_updates / min(fresh), compile_s=compile_s)
+
+
+def bench_sb3(cfg: TrainConfig) -> dict:
+    """Env steps per second of single-process SB3 DDPG on our Gymnasium env, the same update ratio and batch."""
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    torch.set_num_threads(2)
+    env = gym.make("autorl_nav/P2P-v0", map=MAP)
+    train_freq = cfg.n_envs // cfg.updates_per_iter  # one gradient step every 4 env steps, as ours (2 per 8)
+    assert train_freq * cfg.updates_per_iter == cfg.n_envs, "update ratio must be 1 / integer for SB3"
+    half = (env.action_space.high - env.action_space.low) / 2
+    model = DDPG("MlpPolicy", env, learning_starts=0, batch_size=cfg.batch_size, buffer_size=cfg.buffer_size,
+                 train_freq=(train_freq, "step"), gradient_steps=1, device="cpu", seed=0, verbose=0,
+                 action_noise=NormalActionNoise(np.zeros(2), 0.2 * half),
+                 policy_kwargs=dict(net_arch=dict(pi=list(cfg.actor_widths),
+                                                  qf=[*cfg.critic_embed, *cfg.critic_joint])))
+    model.learn(SB3_WARMUP)
+    ts = []
+    for _ in range(SB3_REPEATS):
+        t = time.perf_counter()
+        model.learn(SB3_STEPS, reset_num_timesteps=False)
+        ts.append(time.perf_counter() - t)
+    # the environment alone, through the same wrappers, random actions
+    env.reset(seed=0)
+    t = time.perf_counter()
+    for _ in range(SB3_STEPS):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    env_only = SB3_STEPS / (time.perf_counter() - t)
+    log(f"SB3 DDPG: train_freq {train_freq}, gradient_steps 1; blocks of {SB3_STEPS} steps {[round(x, 2) for x in ts]} s; "
+        f"env alone {env_only:.0f} steps/s")
+    return dict(sb3_env_steps_per_s=SB3_STEPS / min(ts), sb3_env_steps_per_s_median=SB3_STEPS / statistics.median(ts),
+                sb3_train_freq=train_freq, gym_env_alone_steps_per_s=env_only)
+
+
+def main() -> None:
+    load = os.getloadavg()[0]
+    log(f"JAX {jax.__version__} on {jax.devices()[0].platform}, torch {torch.__version__}, "
+        f"{os.cpu_count()} CPUs, load average {load:.2f}")
+    torch.set_num_threads(2)
+    cfg = make_train_config("p2p", learning_starts=0, iters_per_chunk=ITERS_PER_CALL)
+    world, _ = worlds(cfg)
+    flops = analytic_flops(cfg)
+    flops_xla = xla_flops(cfg, world)
+    gemm = gemm_gflops()
+    log(f"FLOPs per update: analytic {flops / 1e6:.2f} M, XLA cost analysis {flops_xla / 1e6:.2f} M; "
+        f"GEMM jax {gemm['jax']:.0f}, torch {gemm['torch']:.0f} GFLOP/s")
+    ours = {k: bench_ours(k, cfg, world) for k in POPULATIONS}
+    sb3 = bench_sb3(cfg)
+    again = gemm_gflops()  # the machine is shared: keep the best GEMM of the two sittings
+    gemm = {n: max(gemm[n], again[n]) for n in gemm}
+    peak = max(gemm.values())
+    for k in POPULATIONS:
+        o = ours[k]
+        line = {"population": k, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
+                "flops_per_update": flops, "gemm_gflops": sig(peak), "mfu": sig(flops * o["updates_per_s"] / (peak * 1e9)),
+                "sb3_env_steps_per_s": sig(sb3["sb3_env_steps_per_s"]),
+                "ratio_vs_sb3": sig(o["env_steps_per_s"] / sb3["sb3_env_steps_per_s"]),
+                "env_steps_per_s_median": sig(o["env_steps_per_s_median"]),
+                "updates_per_s_median": sig(o["updates_per_s_median"]),
+                "env_steps_per_s_fresh_buffer": sig(o["env_steps_per_s_fresh_buffer"]),
+                "updates_per_s_fresh_buffer": sig(o["updates_per_s_fresh_buffer"]),
+                "flops_per_update_xla": sig(flops_xla), "gemm_gflops_jax": sig(gemm["jax"]),
+                "gemm_gflops_torch": sig(gemm["torch"]), "sb3_env_steps_per_s_median": sig(sb3["sb3_env_steps_per_s_median"]),
+                "gym_env_alone_steps_per_s": sig(sb3["gym_env_alone_steps_per_s"]),
+                "updates_per_iter": cfg.updates_per_iter, "n_envs": cfg.n_envs, "batch": cfg.batch_size,
+                "sb3_train_freq": sb3["sb3_train_freq"], "buffer_size": cfg.buffer_size, "compile_s": sig(o["compile_s"]),
+                "jax_version": jax.__version__, "torch_version": torch.__version__, "cpu_count": os.cpu_count(),
+                "load_avg_1m_at_start": sig(load)}
+        print(json.dumps(line), flush=True)
+
+
+if __name__ == "__main__":
+    main()
