@@ -32,7 +32,8 @@ POPULATIONS = (1, 16)
 ITERS_PER_CALL = 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200 updates per agent
 REPEATS = 5  # timed calls per population and buffer state
 GEMM_N, GEMM_REPEATS = 2048, 10
-SB3_WARMUP, SB3_STEPS, SB3_REPEATS = 500, 1000, 3  # env steps: untimed, then timed blocks of model.learn
+SB3_WARMUP, SB3_STEPS, SB3_REPEATS = 500, 500, 3  # env steps: untimed, then timed blocks per torch thread count
+SB3_THREADS = (2, 1)  # torch intra-op threads, blocks alternate; 2 threads collapse when another process holds a core
 EPISODE = 100  # steps per synthetic episode in the pre-filled replay (sets `start`, the episode's first step)
 
 
@@ -150,7 +151,7 @@ def bench_sb3(cfg: TrainConfig) -> dict:
     from stable_baselines3 import DDPG
     from stable_baselines3.common.noise import NormalActionNoise
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(SB3_THREADS[0])
     env = gym.make("autorl_nav/P2P-v0", map=MAP)
     train_freq = cfg.n_envs // cfg.updates_per_iter  # one gradient step every 4 env steps, as ours (2 per 8)
     assert train_freq * cfg.updates_per_iter == cfg.n_envs, "update ratio must be 1 / integer for SB3"
@@ -161,23 +162,31 @@ def bench_sb3(cfg: TrainConfig) -> dict:
                  policy_kwargs=dict(net_arch=dict(pi=list(cfg.actor_widths),
                                                   qf=[*cfg.critic_embed, *cfg.critic_joint])))
     model.learn(SB3_WARMUP)
-    ts = []
+    ts = {n: [] for n in SB3_THREADS}
     for _ in range(SB3_REPEATS):
-        t = time.perf_counter()
-        model.learn(SB3_STEPS, reset_num_timesteps=False)
-        ts.append(time.perf_counter() - t)
-    # the environment alone, through the same wrappers, random actions
-    env.reset(seed=0)
+        for n in SB3_THREADS:
+            torch.set_num_threads(n)
+            t = time.perf_counter()
+            model.learn(SB3_STEPS, reset_num_timesteps=False)
+            ts[n].append(time.perf_counter() - t)
+    torch.set_num_threads(SB3_THREADS[0])
+    env.reset(seed=0)  # the environment alone, through the same wrappers, random actions
     t = time.perf_counter()
     for _ in range(SB3_STEPS):
         _, _, term, trunc, _ = env.step(env.action_space.sample())
         if term or trunc:
             env.reset()
     env_only = SB3_STEPS / (time.perf_counter() - t)
-    log(f"SB3 DDPG: train_freq {train_freq}, gradient_steps 1; blocks of {SB3_STEPS} steps {[round(x, 2) for x in ts]} s; "
-        f"env alone {env_only:.0f} steps/s")
-    return dict(sb3_env_steps_per_s=SB3_STEPS / min(ts), sb3_env_steps_per_s_median=SB3_STEPS / statistics.median(ts),
-                sb3_train_freq=train_freq, gym_env_alone_steps_per_s=env_only)
+    log(f"SB3 DDPG: train_freq {train_freq}, gradient_steps 1; blocks of {SB3_STEPS} steps "
+        + "; ".join(f"{n} torch threads {[round(x, 2) for x in v]} s" for n, v in ts.items())
+        + f"; env alone {env_only:.0f} steps/s")
+    best = {n: SB3_STEPS / min(v) for n, v in ts.items()}
+    n_best = max(best, key=best.get)
+    out = dict(sb3_env_steps_per_s=best[n_best], sb3_torch_threads=n_best,
+               sb3_env_steps_per_s_median=SB3_STEPS / statistics.median(ts[n_best]),
+               sb3_train_freq=train_freq, gym_env_alone_steps_per_s=env_only)
+    out.update({f"sb3_env_steps_per_s_torch_threads_{n}": v for n, v in best.items()})
+    return out
 
 
 def main() -> None:
@@ -210,6 +219,8 @@ def main() -> None:
                 "flops_per_update_xla": sig(flops_xla), "gemm_gflops_jax": sig(gemm["jax"]),
                 "gemm_gflops_torch": sig(gemm["torch"]), "sb3_env_steps_per_s_median": sig(sb3["sb3_env_steps_per_s_median"]),
                 "gym_env_alone_steps_per_s": sig(sb3["gym_env_alone_steps_per_s"]),
+                "sb3_torch_threads": sb3["sb3_torch_threads"],
+                **{k: sig(v) for k, v in sb3.items() if k.startswith("sb3_env_steps_per_s_torch")},
                 "updates_per_iter": cfg.updates_per_iter, "n_envs": cfg.n_envs, "batch": cfg.batch_size,
                 "sb3_train_freq": sb3["sb3_train_freq"], "buffer_size": cfg.buffer_size, "compile_s": sig(o["compile_s"]),
                 "jax_version": jax.__version__, "torch_version": torch.__version__, "cpu_count": os.cpu_count(),

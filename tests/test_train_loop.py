@@ -38,6 +38,28 @@ def test_run_directory_holds_curves_checkpoint_policies_and_summary(tmp_path, ro
     assert json.loads((tmp_path / "summary.json").read_text())["agents"] == 2
 
 
+def test_best_policy_is_the_actor_of_the_best_evaluation(tmp_path, room_world, monkeypatch):
+    scores, real_eval = iter([[0.2, 0.0], [0.5, 0.0], [0.3, 0.1]]), loop._evaluate
+
+    def scripted(cfg, actors, *args):  # the real evaluation, with objectives 0.2, 0.5, 0.3 for agent 0
+        ev = real_eval(cfg, actors, *args)
+        scripted.actors.append(jax.tree.map(lambda a: np.array(a, copy=True), actors))
+        return ev._replace(objective=np.asarray(next(scores), np.float32))
+
+    scripted.actors = []
+    monkeypatch.setattr(loop, "_evaluate", scripted)
+    _run(tmp_path, room_world)
+    best = load_policy(tmp_path / "policies" / "agent_0_best")
+    assert best.meta["env_steps"] == 320 and best.meta["objective"] == 0.5
+    at_320 = [lay["w"][0] for lay in scripted.actors[1]]
+    at_480 = [lay["w"][0] for lay in scripted.actors[2]]
+    assert all(np.allclose(w, ours) for w, ours in zip(at_320, [lay[0] for lay in best.layers]))
+    assert not all(np.allclose(w, ours) for w, ours in zip(at_480, [lay[0] for lay in best.layers]))
+    assert load_policy(tmp_path / "policies" / "agent_1_best").meta["env_steps"] == 480
+    summary = json.loads((tmp_path / "summary.json").read_text())["best_eval"]
+    assert summary["env_steps"] == [320, 480] and summary["objective"] == pytest.approx([0.5, 0.1])
+
+
 def test_resume_after_a_crash_equals_an_uninterrupted_run(tmp_path, room_world, monkeypatch):
     full = _run(tmp_path / "full", room_world)
     real_chunk, calls = loop._chunk, []

@@ -94,6 +94,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
             next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every
             if run is not None:
                 run.log_eval(steps, last_eval, np.asarray(state.diverged), time.perf_counter() - t0)
+                run.save_best(state, history)
                 run.save(state, history)
         bar.update(per_chunk * k)
         bar.set_postfix(train_success=f"{train_success:.2f}",

@@ -1,5 +1,5 @@
 """A training run directory: config.json, train.csv / eval.csv learning curves, TensorBoard events,
-the latest checkpoint, final policies and summary.json."""
+the latest checkpoint, final and best policies, and summary.json."""
 
 from __future__ import annotations
 
@@ -123,23 +123,43 @@ class RunDir:
         return state, history
 
     # --- results ----------------------------------------------------------------------------------
-    def finish(self, result) -> None:
-        """Save each agent's final actor (NumPy-loadable), summary.json and the learning-curve figure."""
-        from autorl_nav.eval.plots import plot_learning_curves
+    def save_actor(self, name: str, actors, i: int, meta: dict) -> Path:
+        """Agent i's actor (from (K, ...) population actors) as policies/<name> (NumPy-loadable pair)."""
         from autorl_nav.policies.saved import save_policy
 
         env = self.cfg.env
         low, high = np.array([env.v_min, -env.w_max]), np.array([env.v_max, env.w_max])
-        policies = []
+        actor = jax.tree.map(lambda a: np.asarray(a[i]), actors)
+        return save_policy(self.root / "policies" / name, actor, obs_scale(env), low, high, dataclasses.asdict(env),
+                           meta={"agent": i, **meta})
+
+    def save_best(self, state, history: list) -> None:
+        """After an evaluation: agent i's actor as policies/agent_<i>_best when its objective beat every earlier one
+        (DDPG forgets; the best held-out policy is the one to deploy)."""
+        steps, last = history[-1]
+        before = np.stack([e.objective for _, e in history[:-1]]) if len(history) > 1 else None
         for i in range(self.k):
-            actor = jax.tree.map(lambda a: np.asarray(a[i]), result.state.actor)
-            p = save_policy(self.root / "policies" / f"agent_{i}", actor, obs_scale(env), low, high,
-                            dataclasses.asdict(env), meta={"agent": i, "failed": bool(result.failed[i])})
-            policies.append(str(p))
-        final = {name: np.asarray(v[-1]).tolist() for name, v in result.curves.items()} if len(result.eval_steps) else {}
+            score = float(last.objective[i])
+            if before is None or score > float(before[:, i].max()):
+                self.save_actor(f"agent_{i}_best", state.actor, i, {"env_steps": steps, "objective": score,
+                                                                   "success": float(last.success[i])})
+
+    def finish(self, result) -> None:
+        """Save each agent's final actor (NumPy-loadable), summary.json and the learning-curve figure."""
+        from autorl_nav.eval.plots import plot_learning_curves
+
+        policies = [str(self.save_actor(f"agent_{i}", result.state.actor, i, {"failed": bool(result.failed[i])}))
+                    for i in range(self.k)]
+        final, best = {}, {}
+        if len(result.eval_steps):
+            final = {name: np.asarray(v[-1]).tolist() for name, v in result.curves.items()}
+            at = np.asarray(result.curves["objective"]).argmax(0)  # (K,) first evaluation with the best objective
+            best = {"env_steps": result.eval_steps[at].tolist(),
+                    **{name: np.asarray(v)[at, np.arange(self.k)].tolist() for name, v in result.curves.items()},
+                    "policies": [str(self.root / "policies" / f"agent_{i}_best.npz") for i in range(self.k)]}
         summary = {"agents": self.k, "env_steps_per_agent": int(np.asarray(result.state.steps)[0]),
                    "wall_s": round(result.wall_s, 1), "failed": result.failed.tolist(), "final_eval": final,
-                   "policies": policies}
+                   "best_eval": best, "policies": policies}
         (self.root / "summary.json").write_text(json.dumps(summary, indent=1))
         if len(result.eval_steps):
             plot_learning_curves(self.root / "eval.csv", self.root / "learning_curves")
