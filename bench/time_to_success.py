@@ -37,23 +37,35 @@ def first_time(points: list[tuple[float, int, float]], target: float):
     return next(((w, s) for w, s, v in points if v >= target), None)
 
 
-def run_ours(preset: str, seeds: int, minutes: float, eval_every: int) -> dict:
-    """Our DDPG population under a wall-clock budget; points are (wall_s, env steps per agent, mean success)."""
-    cfg = make_train_config("p2p", preset, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100)
-    hp = stack_hparams([make_hparams("p2p", preset)] * seeds)
-    keys = jax.vmap(jax.random.key)(jnp.arange(seeds))
+def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int) -> list[dict]:
+    """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
+    side by side in one compiled program) under a wall-clock budget; one result per preset, whose points are
+    (wall_s, env steps per agent, mean success over its seeds). Wall-clock is that of the whole population."""
+    cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100)
+            for p in presets}
+    if len(cfgs) != 1:
+        raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
+    cfg = cfgs.pop()
+    hp = stack_hparams([make_hparams("p2p", p) for p in presets for _ in range(seeds)])
+    keys = jax.vmap(jax.random.key)(jnp.arange(len(presets) * seeds))
     with tempfile.TemporaryDirectory() as tmp:
         res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60)
         rows = list(csv.DictReader((Path(tmp) / "eval.csv").open()))
-    steps = sorted({int(r["env_steps"]) for r in rows})
-    points, spread = [], []
-    for s in steps:
-        vals = [float(r["success"]) for r in rows if int(r["env_steps"]) == s]
-        wall = max(float(r["wall_s"]) for r in rows if int(r["env_steps"]) == s)
-        points.append((wall, s, float(np.mean(vals))))
-        spread.append(float(np.std(vals)))
-    return {"method": f"ours-ddpg-{preset}", "seeds": seeds, "points": points, "final_success_std": spread[-1],
-            "final_per_seed": res.curves["success"][-1].tolist()}
+    out = []
+    for j, preset in enumerate(presets):
+        agents = set(range(j * seeds, (j + 1) * seeds))
+        mine = [r for r in rows if int(r["agent"]) in agents]
+        points, spread = [], []
+        for s in sorted({int(r["env_steps"]) for r in mine}):
+            vals = [float(r["success"]) for r in mine if int(r["env_steps"]) == s]
+            wall = max(float(r["wall_s"]) for r in mine if int(r["env_steps"]) == s)
+            points.append((wall, s, float(np.mean(vals))))
+            spread.append(float(np.std(vals)))
+        per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]
+        out.append({"method": f"ours-ddpg-{preset}", "seeds": seeds, "population": len(presets) * seeds,
+                    "points": points, "final_success_std": spread[-1], "final_per_seed": per_seed[-1].tolist(),
+                    "best_per_seed": per_seed.max(0).tolist()})
+    return out
 
 
 def sb3_success(model, cfg, params, world, scenarios, steps: int) -> float:
@@ -86,15 +98,17 @@ def run_sb3(minutes: float, eval_every: int) -> dict:
 
     torch.set_num_threads(2)
     cfg = make_train_config("p2p", map=MAP, eval_episodes=100)
-    params = make_hparams("p2p").env
+    hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
+    params = hp.env
     world, eval_world = worlds(cfg)
     scenarios = eval_scenarios(cfg, params, eval_world)
     env = gym.make("autorl_nav/P2P-v0", map=MAP)
     half = (env.action_space.high - env.action_space.low) / 2
-    model = DDPG("MlpPolicy", env, learning_rate=1e-3, batch_size=cfg.batch_size, buffer_size=cfg.buffer_size,
-                 learning_starts=cfg.learning_starts, gamma=0.99, tau=0.005,
+    model = DDPG("MlpPolicy", env, learning_rate=float(hp.critic_lr), batch_size=cfg.batch_size,
+                 buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, gamma=float(hp.gamma),
+                 tau=float(hp.tau),
                  train_freq=cfg.n_envs // cfg.updates_per_iter, gradient_steps=1,
-                 action_noise=NormalActionNoise(np.zeros(2), 0.2 * half),
+                 action_noise=NormalActionNoise(np.zeros(2), float(hp.explore_sigma) * half),
                  policy_kwargs={"net_arch": {"pi": list(cfg.actor_widths), "qf": [*cfg.critic_embed, *cfg.critic_joint]}},
                  seed=0, verbose=0)
     t0, spent_eval, points, steps = time.perf_counter(), 0.0, [], 0
@@ -139,7 +153,7 @@ def main() -> None:
     p.add_argument("--presets", default="default,paper")
     p.add_argument("--no-sb3", action="store_true")
     args = p.parse_args()
-    results = [run_ours(preset, args.seeds, args.minutes, args.eval_every) for preset in args.presets.split(",")]
+    results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every)
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every))
     for r in results:

@@ -11,6 +11,9 @@ from autorl_nav.train.loop import train
 
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
+# The room's recipe, from 5 population sweeps in this room: the building defaults (lr 3e-4, collision -5,
+# progress +4; bench/README.md) learn the building faster but were not swept here.
+ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, reward=(-0.01, 0.0, -10.0, -0.01, 0.0, 10.0, 2.0))
 
 
 def test_ddpg_reaches_90_percent_success_in_an_empty_room():
@@ -20,7 +23,7 @@ def test_ddpg_reaches_90_percent_success_in_an_empty_room():
     cfg = make_train_config("p2p", n_envs=8, updates_per_iter=4, learning_starts=2_000, buffer_size=100_000,
                             total_steps=STEPS, eval_every=STEPS, eval_episodes=100, eval_max_steps=500,
                             iters_per_chunk=250)
-    hp = stack_hparams([make_hparams("p2p", max_steps=200)] * SEEDS)
+    hp = stack_hparams([make_hparams("p2p", max_steps=200, **ROOM)] * SEEDS)
     res = train(cfg, hp, jax.random.split(jax.random.key(0), SEEDS), world=world, progress=False)
     success = res.curves["success"][-1]
     print("held-out success per seed:", np.round(success, 2))

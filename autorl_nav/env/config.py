@@ -110,7 +110,7 @@ PAPER = {
 # Hand-tuned defaults (see docs/rewards.md): a dense progress term [per m], a time penalty, a large
 # collision penalty with episodes ending at a collision, a goal bonus, and the evaluation goal radius.
 HAND_TUNED = {
-    "p2p": dict(reward=(-0.01, 0.0, -10.0, -0.01, 0.0, 10.0, 2.0), goal_radius=0.25, history=3),
+    "p2p": dict(reward=(-0.01, 0.0, -5.0, -0.01, 0.0, 10.0, 4.0), goal_radius=0.25, history=3),
     "pf": dict(reward=(-0.01, 0.0, -10.0, -0.05, 2.0, 10.0), clearance_dist=0.3, wp_radius=0.5, wp_spacing=1.0,
                n_partial=2, history=4),
 }

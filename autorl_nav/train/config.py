@@ -86,7 +86,7 @@ def make_train_config(task: str = "p2p", preset: str = "default", widths: str | 
     return TrainConfig(env=env, **{**PAPER_WIDTHS[widths or task], **overrides})
 
 
-def make_hparams(task: str = "p2p", preset: str = "default", actor_lr: float = 1e-3, critic_lr: float = 1e-3,
+def make_hparams(task: str = "p2p", preset: str = "default", actor_lr: float = 3e-4, critic_lr: float = 3e-4,
                  gamma: float = 0.99, tau: float = 0.005, explore_sigma: float = 0.2, preact_penalty: float = 0.1,
                  **env_overrides) -> Hparams:
     """Hparams with documented defaults; env_overrides go to make_params."""
