@@ -6,6 +6,7 @@ Run from the repository root: python bench/train_throughput.py   (progress goes 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import statistics
@@ -25,10 +26,11 @@ import autorl_nav  # noqa: E402,F401  (registers autorl_nav/P2P-v0)
 from autorl_nav.policies.networks import mlp_flops  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
-from autorl_nav.train.loop import _chunk, _init, worlds  # noqa: E402
+from autorl_nav.train.loop import _init, run_chunk, worlds  # noqa: E402
 
 MAP = "train_gdc3_wing"
 POPULATIONS = (1, 16)
+BACKENDS = ("jax", "torch")  # TrainConfig.update_backend
 ITERS_PER_CALL = 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200 updates per agent
 REPEATS = 5  # timed calls per population and buffer state
 GEMM_N, GEMM_REPEATS = 2048, 10
@@ -117,7 +119,7 @@ def time_calls(cfg, hp, world, st):
     ts = []
     for _ in range(REPEATS):
         t = time.perf_counter()
-        st, _ = _chunk(cfg, hp, world, st)
+        st, _ = run_chunk(cfg, hp, world, st)
         jax.block_until_ready(st)
         ts.append(time.perf_counter() - t)
     return st, ts
@@ -128,7 +130,7 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (1 + 0.1 * i)) for i in range(k)])
     st = _init(cfg, hp, world, jax.random.split(jax.random.key(0), k))
     t = time.perf_counter()
-    st, _ = _chunk(cfg, hp, world, st)
+    st, _ = run_chunk(cfg, hp, world, st)
     jax.block_until_ready(st)
     compile_s = time.perf_counter() - t
     st, fresh = time_calls(cfg, hp, world, st)
@@ -137,7 +139,7 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     failed = int(np.asarray(st.diverged).sum())
     per_call_steps = k * ITERS_PER_CALL * cfg.n_envs
     per_call_updates = k * ITERS_PER_CALL * cfg.updates_per_iter
-    log(f"K={k}: compile+first call {compile_s:.1f} s; fresh-buffer calls {[round(x, 2) for x in fresh]} s; "
+    log(f"{cfg.update_backend} K={k}: compile+first call {compile_s:.1f} s; fresh-buffer calls {[round(x, 2) for x in fresh]} s; "
         f"full-buffer calls {[round(x, 2) for x in full]} s; diverged agents {failed}")
     return dict(env_steps_per_s=per_call_steps / min(full), updates_per_s=per_call_updates / min(full),
                 env_steps_per_s_median=per_call_steps / statistics.median(full),
@@ -201,14 +203,15 @@ def main() -> None:
     gemm = gemm_gflops()
     log(f"FLOPs per update: analytic {flops / 1e6:.2f} M, XLA cost analysis {flops_xla / 1e6:.2f} M; "
         f"GEMM jax {gemm['jax']:.0f}, torch {gemm['torch']:.0f} GFLOP/s")
-    ours = {k: bench_ours(k, cfg, world) for k in POPULATIONS}
+    ours = {(b, k): bench_ours(k, dataclasses.replace(cfg, update_backend=b), world)
+            for b in BACKENDS for k in POPULATIONS}
     sb3 = bench_sb3(cfg)
     again = gemm_gflops()  # the machine is shared: keep the best GEMM of the two sittings
     gemm = {n: max(gemm[n], again[n]) for n in gemm}
     peak = max(gemm.values())
-    for k in POPULATIONS:
-        o = ours[k]
-        line = {"population": k, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
+    for b, k in ours:
+        o = ours[b, k]
+        line = {"population": k, "update_backend": b, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
                 "flops_per_update": flops, "gemm_gflops": sig(peak), "mfu": sig(flops * o["updates_per_s"] / (peak * 1e9)),
                 "sb3_env_steps_per_s": sig(sb3["sb3_env_steps_per_s"]),
                 "ratio_vs_sb3": sig(o["env_steps_per_s"] / sb3["sb3_env_steps_per_s"]),

@@ -1,5 +1,6 @@
 """What limits the DDPG update's mfu on a CPU: the same batched MLP gradient in JAX (vmap/einsum, float32 and
-bfloat16) and in PyTorch (bmm), and the full JAX update of a 16-agent population under XLA CPU flags.
+bfloat16) and in PyTorch (bmm), the full JAX update of a 16-agent population under XLA CPU flags, and the same
+update in PyTorch (autorl_nav.train.torch_update) with its mfu.
 
 Prints one JSON line per variant. Run from the repository root: python bench/update_backends.py (~3 min).
 """
@@ -105,12 +106,48 @@ def full_update(flags: str) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def torch_full_update() -> dict:
+    """Updates per second (all agents) and mfu of autorl_nav.train.torch_update on pre-drawn batches."""
+    import jax
+    import torch
+
+    from autorl_nav.policies.networks import obs_scale
+    from autorl_nav.train import torch_update as tu
+    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
+    from autorl_nav.train.ddpg import init_agent
+    from autorl_nav.train.loop import worlds
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from train_throughput import analytic_flops
+
+    torch.set_num_threads(2)
+    cfg = make_train_config("p2p", learning_starts=0)
+    world, _ = worlds(cfg)
+    hp = stack_hparams([make_hparams("p2p")] * K)
+    st = jax.jit(jax.vmap(lambda h, k: init_agent(cfg, h, world, k)))(hp, jax.random.split(jax.random.key(0), K))
+    pop, thp = tu.from_agents(st), tu.torch_hparams(hp)
+    g = torch.Generator().manual_seed(0)
+    d = cfg.env.obs_dim
+    obs, next_obs = torch.rand(K, BATCH, d, generator=g) * 10, torch.rand(K, BATCH, d, generator=g) * 10
+    actions = torch.rand(K, BATCH, 2, generator=g) * 2 - 1
+    rewards, terminated, weight = torch.randn(K, BATCH, generator=g), torch.zeros(K, BATCH), torch.ones(K, BATCH)
+    scale = torch.from_numpy(obs_scale(cfg.env))
+    n = 50
+    run = lambda: [tu.update(pop, thp, obs, actions, rewards, next_obs, terminated, weight, scale) for _ in range(n)]
+    ups = K * n / best_seconds(run)
+    a, b = torch.randn(2048, 2048), torch.randn(2048, 2048)
+    gemm = 2 * 2048**3 / best_seconds(lambda: a @ b, 10) / 1e9
+    return {"updates_per_s": round(ups), "gemm_gflops_torch": round(gemm), "flops_per_update": analytic_flops(cfg),
+            "mfu": round(analytic_flops(cfg) * ups / (gemm * 1e9), 3)}
+
+
 def main() -> None:
     sys.path.insert(0, str(ROOT))
     for name, fn, arg in (("jax-einsum", jax_mlp, "float32"), ("jax-einsum", jax_mlp, "bfloat16"),
                           ("torch-bmm", torch_mlp, "float32"), ("torch-bmm", torch_mlp, "bfloat16")):
         print(json.dumps({"variant": f"{name}-{arg}", "agents": K, "batch": BATCH, "sizes": SIZES,
                           "mlp_grad_gflops": round(fn(arg), 1)}), flush=True)
+    print(json.dumps({"variant": "torch-ddpg-update", "agents": K, "batch": BATCH, **torch_full_update()}), flush=True)
     for flags in FLAGS:
         print(json.dumps({"variant": "jax-ddpg-update", "xla_flags": flags, "agents": K,
                           "updates_per_s": round(full_update(flags))}), flush=True)

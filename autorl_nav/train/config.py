@@ -14,6 +14,7 @@ PAPER_WIDTHS = {
     "p2p": dict(actor_widths=(50, 20, 10), critic_embed=(50, 20), critic_joint=(10, 10)),
     "pf": dict(actor_widths=(323, 47, 560), critic_embed=(522, 41), critic_joint=(62, 1)),
 }
+UPDATE_BACKENDS = ("jax", "torch")
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,7 @@ class TrainConfig:
     eval_every: int = 50_000  # env steps per agent between evaluations
     eval_episodes: int = 64  # held-out episodes per evaluation
     eval_max_steps: int = 500  # evaluation episode limit [steps]
+    update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (faster on CPUs)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
@@ -52,6 +54,7 @@ class TrainConfig:
             "eval_every": self.eval_every >= 1,
             "eval_episodes": self.eval_episodes >= 1,
             "eval_max_steps": self.eval_max_steps >= 1,
+            "update_backend": self.update_backend in UPDATE_BACKENDS,
         }
         for name, ok in checks.items():
             if not ok:

@@ -106,8 +106,9 @@ def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tup
     return new._replace(diverged=st.diverged | ~ok), jnp.stack([c_loss, a_loss, jnp.mean(q)])
 
 
-def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple]:
-    """Step every environment once, store the step, then run updates_per_iter gradient updates."""
+def collect(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple, jax.Array, jax.Array]:
+    """Step every environment once with the exploring actor and store the step.
+    Returns (state, (episodes ended, successes, their returns), learn (), update key)."""
     env = _core(cfg)
     key, k_noise, k_rand, k_env, k_upd = jax.random.split(st.key, 5)
     scale = jnp.asarray(obs_scale(cfg.env))
@@ -128,6 +129,12 @@ def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tu
                      ep_start=jnp.where(prev_done, replay.count, st.ep_start),
                      ep_return=jnp.where(ended | prev_done, 0.0, ep_return))
     learn = (st.steps >= cfg.learning_starts) & ~st.diverged
+    return st, stats, learn, k_upd
+
+
+def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple]:
+    """Step every environment once, store the step, then run updates_per_iter gradient updates."""
+    st, stats, learn, k_upd = collect(cfg, hp, world, st)
 
     def one_update(s, k):
         new, losses = update(cfg, hp, s, k)
@@ -135,6 +142,15 @@ def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tu
 
     st, losses = jax.lax.scan(one_update, st, jax.random.split(k_upd, cfg.updates_per_iter))
     return st, (stats, losses.mean(0) if cfg.updates_per_iter else jnp.zeros(3), learn)
+
+
+def collect_and_sample(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState):
+    """collect, then the updates_per_iter batches that iteration's updates would draw (same keys), for an update
+    that runs outside JAX. Returns (state, stats, learn, Batch with a leading (updates_per_iter,) axis)."""
+    st, stats, learn, k_upd = collect(cfg, hp, world, st)
+    keys = jax.random.split(k_upd, cfg.updates_per_iter)
+    batches = jax.vmap(lambda k: sample(st.replay, k, cfg.batch_size, cfg.env.history))(keys)
+    return st, stats, learn, batches
 
 
 def chunk(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, ChunkStats]:

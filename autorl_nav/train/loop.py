@@ -55,6 +55,15 @@ def worlds(cfg: TrainConfig):
     return train, train
 
 
+def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState):
+    """One chunk of the population with the configured update backend: (state, ChunkStats)."""
+    if cfg.update_backend == "torch":
+        from autorl_nav.train.torch_chunk import torch_chunk
+
+        return torch_chunk(cfg, hparams, world, state)
+    return _chunk(cfg, hparams, world, state)
+
+
 def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
           resume: bool = False, progress: bool = True, world=None, eval_world=None,
           max_wall_s: float | None = None) -> TrainResult:
@@ -82,7 +91,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
                desc=f"train {cfg.env.task} x{k}", disable=not progress, smoothing=0.1)
     last_eval = history[-1][1] if history else None
     for _ in range(done_chunks, n_chunks):
-        state, stats = _chunk(cfg, hparams, world, state)
+        state, stats = run_chunk(cfg, hparams, world, state)
         steps = int(np.asarray(state.steps)[0])
         train_success = float(np.asarray(stats.successes).sum() / max(int(np.asarray(stats.episodes).sum()), 1))
         if run is not None:

@@ -1,0 +1,179 @@
+"""The DDPG update of `autorl_nav.train.ddpg.update` for a whole population in PyTorch (bmm over the agent axis).
+
+On this CPU PyTorch's batched matmuls run the update's small layers about 2.4 times faster than XLA
+(bench/update_backends.py). Same math as the JAX update: the critic step, then the actor step on the updated
+critic with the tanh-input penalty, Adam (optax's scale_by_adam), soft target updates, and a per-agent
+divergence guard. Params are (K, ...) tensors converted from and to the JAX AgentState.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.scale_by_adam defaults
+
+
+class Nets(NamedTuple):
+    """A population's networks: lists of (w (K, n_in, n_out), b (K, 1, n_out)) float32 tensors."""
+
+    actor: list
+    embed: list
+    joint: list
+
+
+class TorchPopulation(NamedTuple):
+    """Everything the update changes, for K agents."""
+
+    nets: Nets
+    target: Nets
+    actor_mu: list  # Adam first moments, one tensor per actor tensor (flattened order of Nets.actor)
+    actor_nu: list
+    critic_mu: list  # embed then joint tensors
+    critic_nu: list
+    actor_count: torch.Tensor  # (K,) int64 Adam step counts
+    critic_count: torch.Tensor
+    diverged: torch.Tensor  # (K,) bool
+
+
+class TorchHparams(NamedTuple):
+    """(K, 1, 1) float32 per-agent hyperparameters, shaped to broadcast over (K, ...) tensors."""
+
+    actor_lr: torch.Tensor
+    critic_lr: torch.Tensor
+    gamma: torch.Tensor
+    tau: torch.Tensor
+    preact_penalty: torch.Tensor
+
+
+def _layers(tree) -> list:
+    """[(w, b)] torch tensors (K, n_in, n_out), (K, 1, n_out) from JAX layers [{"w", "b"}] with a leading K axis."""
+    return [(torch.from_numpy(np.array(lay["w"], np.float32)),
+             torch.from_numpy(np.array(lay["b"], np.float32))[:, None, :]) for lay in tree]
+
+
+def _flat(layers: list) -> list:
+    """[w0, b0, w1, b1, ...]."""
+    return [t for pair in layers for t in pair]
+
+
+def _pairs(flat: list) -> list:
+    """Inverse of _flat."""
+    return list(zip(flat[0::2], flat[1::2]))
+
+
+def _adam_state(opt_state, flatten) -> tuple[list, list, torch.Tensor]:
+    """(mu, nu, count) of an optax ScaleByAdamState (leading K axis), moments flattened like the params."""
+    return flatten(opt_state.mu), flatten(opt_state.nu), torch.from_numpy(np.array(opt_state.count, np.int64))
+
+
+def _critic_flat(tree) -> list:
+    """Critic tensors in embed-then-joint order."""
+    return _flat(_layers(tree["embed"])) + _flat(_layers(tree["joint"]))
+
+
+def from_agents(st) -> TorchPopulation:
+    """A TorchPopulation from a JAX AgentState with a leading K axis."""
+    a_mu, a_nu, a_count = _adam_state(st.actor_opt, lambda t: _flat(_layers(t)))
+    c_mu, c_nu, c_count = _adam_state(st.critic_opt, _critic_flat)
+    return TorchPopulation(
+        nets=Nets(_layers(st.actor), _layers(st.critic["embed"]), _layers(st.critic["joint"])),
+        target=Nets(_layers(st.actor_target), _layers(st.critic_target["embed"]), _layers(st.critic_target["joint"])),
+        actor_mu=a_mu, actor_nu=a_nu, critic_mu=c_mu, critic_nu=c_nu, actor_count=a_count, critic_count=c_count,
+        diverged=torch.from_numpy(np.array(st.diverged, bool)))
+
+
+def to_numpy_layers(layers: list) -> list:
+    """[{"w": (K, n_in, n_out), "b": (K, n_out)}] NumPy arrays, the JAX layout."""
+    return [{"w": w.detach().numpy().copy(), "b": b.detach().numpy()[:, 0, :].copy()} for w, b in layers]
+
+
+def torch_hparams(hp) -> TorchHparams:
+    """Per-agent (K, 1, 1) tensors from JAX Hparams with a leading K axis."""
+    f = lambda x: torch.from_numpy(np.array(x, np.float32)).reshape(-1, 1, 1)
+    return TorchHparams(actor_lr=f(hp.actor_lr), critic_lr=f(hp.critic_lr), gamma=f(hp.gamma), tau=f(hp.tau),
+                        preact_penalty=f(hp.preact_penalty))
+
+
+def _mlp(layers: list, x: torch.Tensor) -> torch.Tensor:
+    """(K, B, n_out): ReLU between layers, linear output, for x (K, B, n_in)."""
+    for w, b in layers[:-1]:
+        x = torch.relu(torch.baddbmm(b, x, w))
+    w, b = layers[-1]
+    return torch.baddbmm(b, x, w)
+
+
+def _q(embed: list, joint: list, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """(K, B) critic values of scaled observations and normalized actions."""
+    h = torch.relu(_mlp(embed, obs))
+    return _mlp(joint, torch.cat([h, action], -1))[..., 0]
+
+
+def _adam(params: list, grads: list, mu: list, nu: list, count: torch.Tensor, lr: torch.Tensor) -> None:
+    """In place: Adam moments and parameter step (optax scale_by_adam, then -lr (K, 1, 1)); count (K,) += 1."""
+    t = (count + 1).to(torch.float32).reshape(-1, 1, 1)
+    c1, c2 = 1 - ADAM_B1**t, 1 - ADAM_B2**t
+    for p, g, m, v in zip(params, grads, mu, nu):
+        m.mul_(ADAM_B1).add_((1 - ADAM_B1) * g)
+        v.mul_(ADAM_B2).add_((1 - ADAM_B2) * g * g)
+        p.sub_(lr * (m / c1) / (torch.sqrt(v / c2) + ADAM_EPS))
+    count.add_(1)
+
+
+def _finite_per_agent(*tensors: torch.Tensor) -> torch.Tensor:
+    """(K,) bool: every element of every (K, ...) tensor is finite for that agent."""
+    return torch.stack([torch.isfinite(t).reshape(t.shape[0], -1).all(1) for t in tensors]).all(0)
+
+
+@torch.no_grad()
+def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_obs, terminated, weight,
+           scale: torch.Tensor, active: torch.Tensor | None = None) -> torch.Tensor:
+    """One DDPG step for every agent where active (K,) bool (default all), in place. Inputs (K, B, ...) as
+    autorl_nav.train.replay.Batch, scale (obs_dim,). Returns (K, 3) (critic loss, actor loss, mean Q)."""
+    obs, next_obs = obs * scale, next_obs * scale
+    norm = torch.clamp(weight.sum(1, keepdim=True), min=1.0)  # (K, 1)
+    gamma = hp.gamma[:, :, 0]
+    next_q = _q(pop.target.embed, pop.target.joint, next_obs, torch.tanh(_mlp(pop.target.actor, next_obs)))
+    target = rewards + gamma * (1.0 - terminated) * next_q
+    live = ~pop.diverged if active is None else ~pop.diverged & active
+
+    critic = _flat(pop.nets.embed) + _flat(pop.nets.joint)
+    n_embed = 2 * len(pop.nets.embed)
+    with torch.enable_grad():
+        c_params = [p.detach().requires_grad_() for p in critic]
+        q = _q(_pairs(c_params[:n_embed]), _pairs(c_params[n_embed:]), obs, actions)
+        c_loss = (weight * (q - target) ** 2).sum(1) / norm[:, 0]  # (K,)
+        c_grads = torch.autograd.grad(c_loss.sum(), c_params)
+    new_critic = [p.clone() for p in critic]
+    c_mu, c_nu = [m.clone() for m in pop.critic_mu], [v.clone() for v in pop.critic_nu]
+    c_count = pop.critic_count.clone()
+    _adam(new_critic, c_grads, c_mu, c_nu, c_count, hp.critic_lr)
+    embed, joint = _pairs(new_critic[:n_embed]), _pairs(new_critic[n_embed:])
+
+    actor = _flat(pop.nets.actor)
+    with torch.enable_grad():
+        a_params = [p.detach().requires_grad_() for p in actor]
+        pre = _mlp(_pairs(a_params), obs)
+        qa = _q(embed, joint, obs, torch.tanh(pre))
+        a_loss = -(weight * qa).sum(1) / norm[:, 0] + hp.preact_penalty[:, 0, 0] * (pre**2).mean((1, 2))
+        a_grads = torch.autograd.grad(a_loss.sum(), a_params)
+    new_actor = [p.clone() for p in actor]
+    a_mu, a_nu = [m.clone() for m in pop.actor_mu], [v.clone() for v in pop.actor_nu]
+    a_count = pop.actor_count.clone()
+    _adam(new_actor, a_grads, a_mu, a_nu, a_count, hp.actor_lr)
+
+    ok = live & _finite_per_agent(c_loss[:, None], a_loss[:, None], *new_actor, *new_critic)
+    keep = ok.reshape(-1, 1, 1)
+    for old, new in zip(actor + critic, new_actor + new_critic):
+        old.copy_(torch.where(keep, new, old))
+    for old, new in zip(pop.actor_mu + pop.actor_nu + pop.critic_mu + pop.critic_nu, a_mu + a_nu + c_mu + c_nu):
+        old.copy_(torch.where(keep, new, old))
+    pop.actor_count.copy_(torch.where(ok, a_count, pop.actor_count))
+    pop.critic_count.copy_(torch.where(ok, c_count, pop.critic_count))
+    tau = hp.tau
+    for t, s in zip(_flat(pop.target.actor) + _flat(pop.target.embed) + _flat(pop.target.joint), actor + critic):
+        t.copy_(torch.where(keep, (1.0 - tau) * t + tau * s, t))
+    pop.diverged.copy_(pop.diverged | (live & ~ok))
+    return torch.stack([c_loss, a_loss, q.mean(1)], 1)
