@@ -34,10 +34,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
         print("autorl-nav: error: --resume needs --out RUN_DIR", file=sys.stderr)
         return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
-                            eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size)
+                            eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
+                            update_backend=args.backend)
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
-    result = train(cfg, hp, keys, out_dir=out, resume=args.resume)
+    result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
+                   max_wall_s=None if args.minutes is None else 60 * args.minutes)
     final = {k: [round(float(x), 3) for x in v[-1]] for k, v in result.curves.items()}
     print(json.dumps({"run_dir": str(out), "failed": result.failed.tolist(), "final_eval": final,
                       "wall_s": round(result.wall_s, 1)}))
@@ -95,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--buffer-size", type=int, default=200_000, help="replay transitions per agent")
     tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")
     tr.add_argument("--eval-episodes", type=int, default=64, help="held-out episodes per evaluation")
+    tr.add_argument("--backend", choices=("jax", "torch"), default="jax",
+                    help="where the DDPG updates run: compiled JAX, or PyTorch (faster on CPUs; needs torch)")
+    tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     tr.set_defaults(fn=_cmd_train)

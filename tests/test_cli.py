@@ -62,3 +62,25 @@ def test_maps_lists_the_bundled_maps(capsys):
     assert main(["maps"]) == 0
     out = capsys.readouterr().out
     assert "train_gdc3_wing" in out and "willow_garage" in out
+
+
+def test_train_with_the_torch_backend_writes_a_run_directory(tmp_path):
+    from autorl_nav.sim.procedural import generate_office
+    import numpy as np
+    from PIL import Image
+
+    office = generate_office(16, 12, seed=2)
+    Image.fromarray(np.where(office.occupied[::-1], 0, 254).astype(np.uint8)).save(tmp_path / "office.pgm")
+    (tmp_path / "office.yaml").write_text("image: office.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
+                                          "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    out = tmp_path / "run"
+    args = ["train", "--map", str(tmp_path / "office.yaml"), "--steps", "6000", "--seeds", "2", "--backend", "torch",
+            "--eval-every", "6000", "--eval-episodes", "4", "--buffer-size", "8000", "--out", str(out)]
+    assert main(args) == 0  # 3 chunks of 2,000 steps; updates start at 5,000 steps
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["env_steps_per_agent"] == 6000 and summary["failed"] == [False, False]
+    assert json.loads((out / "config.json").read_text())["train"]["update_backend"] == "torch"
+    assert (out / "policies" / "agent_1_best.npz").exists()
+    from autorl_nav.train.checkpoint import read_meta
+
+    assert read_meta(out / "checkpoint")["steps"] == 6000

@@ -3,6 +3,7 @@ evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies
 
 from __future__ import annotations
 
+import importlib.util
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -70,6 +71,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each,
     or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk)."""
     enable_compilation_cache()
+    if cfg.update_backend == "torch" and importlib.util.find_spec("torch") is None:
+        raise ValueError("TrainConfig.update_backend 'torch' needs PyTorch: pip install torch==2.13.0 (CPU build)")
     t0 = time.perf_counter()
     k = population_size(hparams)
     if np.shape(jax.random.key_data(key))[0] != k:
