@@ -37,12 +37,12 @@ def first_time(points: list[tuple[float, int, float]], target: float):
     return next(((w, s) for w, s, v in points if v >= target), None)
 
 
-def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int) -> list[dict]:
+def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax") -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program) under a wall-clock budget; one result per preset, whose points are
     (wall_s, env steps per agent, mean success over its seeds). Wall-clock is that of the whole population."""
-    cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100)
-            for p in presets}
+    cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
+                              update_backend=backend) for p in presets}
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
     cfg = cfgs.pop()
@@ -62,7 +62,7 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int) ->
             points.append((wall, s, float(np.mean(vals))))
             spread.append(float(np.std(vals)))
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]
-        out.append({"method": f"ours-ddpg-{preset}", "seeds": seeds, "population": len(presets) * seeds,
+        out.append({"method": f"ours-ddpg-{preset}" + ("" if backend == "jax" else f"-{backend}"), "seeds": seeds, "population": len(presets) * seeds,
                     "points": points, "final_success_std": spread[-1], "final_per_seed": per_seed[-1].tolist(),
                     "best_per_seed": per_seed.max(0).tolist()})
     return out
@@ -152,8 +152,9 @@ def main() -> None:
     p.add_argument("--eval-every", type=int, default=25_000)
     p.add_argument("--presets", default="default,paper")
     p.add_argument("--no-sb3", action="store_true")
+    p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     args = p.parse_args()
-    results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every)
+    results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend)
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every))
     for r in results:
@@ -162,7 +163,7 @@ def main() -> None:
                           "final_success": r["points"][-1][2], "final_env_steps": r["points"][-1][1],
                           "time_to_0.54_s": hit[0] if hit else None, "steps_to_0.54": hit[1] if hit else None,
                           **{k: v for k, v in r.items() if k not in ("method", "seeds")}}))
-    plot(results, ROOT / "bench" / "out" / "time_to_success.png")
+    plot(results, ROOT / "bench" / "out" / f"time_to_success_{args.minutes:g}min.png")
 
 
 if __name__ == "__main__":

@@ -109,8 +109,10 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
                 run.save_best(state, history)
                 run.save(state, history)
         bar.update(per_chunk * k)
+        budget = {} if max_wall_s is None else {"budget_left_s": f"{max(max_wall_s - time.perf_counter() + t0, 0):.0f}"}
         bar.set_postfix(train_success=f"{train_success:.2f}",
-                        eval_objective=f"{float(np.mean(last_eval.objective)):.2f}" if last_eval is not None else "-")
+                        eval_objective=f"{float(np.mean(last_eval.objective)):.2f}" if last_eval is not None else "-",
+                        **budget)
         if out_of_time:
             break
     bar.close()
