@@ -62,7 +62,7 @@ def analytic_flops(cfg: TrainConfig) -> int:
     b, o = cfg.batch_size, cfg.env.obs_dim
     actor = (o, *cfg.actor_widths, 2)
     embed = (o, *cfg.critic_embed)
-    joint = (cfg.critic_embed[-1] + 2, *cfg.critic_joint, 1)
+    joint = (embed[-1] + 2, *cfg.critic_joint, 1)
     fa, fe, fj = mlp_flops(actor, b), mlp_flops(embed, b), mlp_flops(joint, b)
     target = fa + fe + fj
     critic = (fe + fj) + (fe + fj) + mlp_flops(embed[1:], b) + fj

@@ -69,9 +69,12 @@ def _train_updates(cfg, hp, st, n):
     return run(st, jax.random.key(1))
 
 
+@pytest.mark.parametrize("critic", [dict(), dict(critic_embed=(), critic_joint=(50, 20, 10))],
+                         ids=["paper-critic", "action-at-input"])
 @pytest.mark.parametrize("case", ["one_step", "two_step"])
-def test_critic_learns_the_known_q_of_probe_environments(case, room_world):
-    cfg = TrainConfig(env=make_config("p2p", history=1), **{**TINY, "buffer_size": 3 * 4 * 50, "batch_size": 128})
+def test_critic_learns_the_known_q_of_probe_environments(case, critic, room_world):
+    cfg = TrainConfig(env=make_config("p2p", history=1),
+                      **{**TINY, "buffer_size": 3 * 4 * 50, "batch_size": 128, **critic})
     hp = make_hparams("p2p", gamma=0.9, critic_lr=3e-3, actor_lr=1e-6)
     f = cfg.env.frame_dim
     a, b, t = np.full(f, 0.2, np.float32), np.full(f, 0.8, np.float32), np.zeros(f, np.float32)
@@ -86,7 +89,9 @@ def test_critic_learns_the_known_q_of_probe_environments(case, room_world):
     scale = jnp.asarray(obs_scale(cfg.env))
     for obs, q in checks:
         got = critic_apply(st.critic, jnp.tile(jnp.asarray(obs), (16, 1)), jax.random.uniform(jax.random.key(2), (16, 2), minval=-1, maxval=1), scale)
-        assert np.allclose(np.asarray(got), q, atol=0.05), (case, q, np.asarray(got))
+        # queried at random actions: with the action at the input Q extrapolates further (measured within 0.04)
+        tol = 0.05 if cfg.critic_embed else 0.1
+        assert np.allclose(np.asarray(got), q, atol=tol), (case, q, np.asarray(got))
 
 
 def _short_run(cfg, hps, keys, world, chunks=3):

@@ -24,8 +24,8 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     map: str = "train_gdc3_wing"  # bundled map name or ROS map YAML path
     actor_widths: tuple[int, ...] = (50, 20, 10)
-    critic_embed: tuple[int, ...] = (50, 20)
-    critic_joint: tuple[int, ...] = (10, 10)
+    critic_embed: tuple[int, ...] = (50, 20)  # observation embedding; () joins the action at the input
+    critic_joint: tuple[int, ...] = (10, 10)  # layers after the action joins
     n_envs: int = 8  # parallel environments per agent
     buffer_size: int = 200_000  # replay transitions per agent
     batch_size: int = 256
@@ -42,8 +42,8 @@ class TrainConfig:
         """Reject values out of range, naming the field."""
         checks = {
             "actor_widths": len(self.actor_widths) == 3 and min(self.actor_widths) >= 1,
-            "critic_embed": len(self.critic_embed) == 2 and min(self.critic_embed) >= 1,
-            "critic_joint": len(self.critic_joint) == 2 and min(self.critic_joint) >= 1,
+            "critic_embed": len(self.critic_embed) in (0, 2) and min(self.critic_embed, default=1) >= 1,
+            "critic_joint": len(self.critic_joint) >= 1 and min(self.critic_joint) >= 1,
             "n_envs": self.n_envs >= 1,
             "batch_size": self.batch_size >= 1,
             "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2),

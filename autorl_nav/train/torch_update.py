@@ -107,19 +107,22 @@ def _mlp(layers: list, x: torch.Tensor) -> torch.Tensor:
 
 def _q(embed: list, joint: list, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """(K, B) critic values of scaled observations and normalized actions."""
-    h = torch.relu(_mlp(embed, obs))
+    h = torch.relu(_mlp(embed, obs)) if embed else obs
     return _mlp(joint, torch.cat([h, action], -1))[..., 0]
 
 
-def _adam(params: list, grads: list, mu: list, nu: list, count: torch.Tensor, lr: torch.Tensor) -> None:
-    """In place: Adam moments and parameter step (optax scale_by_adam, then -lr (K, 1, 1)); count (K,) += 1."""
+def _adam(params: list, grads: list, mu: list, nu: list, count: torch.Tensor, lr: torch.Tensor):
+    """New (params, mu, nu) lists after one Adam step (optax scale_by_adam, then -lr (K, 1, 1)); count (K,) steps so far."""
     t = (count + 1).to(torch.float32).reshape(-1, 1, 1)
     c1, c2 = 1 - ADAM_B1**t, 1 - ADAM_B2**t
+    new_p, new_m, new_v = [], [], []
     for p, g, m, v in zip(params, grads, mu, nu):
-        m.mul_(ADAM_B1).add_((1 - ADAM_B1) * g)
-        v.mul_(ADAM_B2).add_((1 - ADAM_B2) * g * g)
-        p.sub_(lr * (m / c1) / (torch.sqrt(v / c2) + ADAM_EPS))
-    count.add_(1)
+        m = ADAM_B1 * m + (1 - ADAM_B1) * g
+        v = ADAM_B2 * v + (1 - ADAM_B2) * g * g
+        new_p.append(p - lr * (m / c1) / (torch.sqrt(v / c2) + ADAM_EPS))
+        new_m.append(m)
+        new_v.append(v)
+    return new_p, new_m, new_v
 
 
 def _finite_per_agent(*tensors: torch.Tensor) -> torch.Tensor:
@@ -146,10 +149,7 @@ def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_o
         q = _q(_pairs(c_params[:n_embed]), _pairs(c_params[n_embed:]), obs, actions)
         c_loss = (weight * (q - target) ** 2).sum(1) / norm[:, 0]  # (K,)
         c_grads = torch.autograd.grad(c_loss.sum(), c_params)
-    new_critic = [p.clone() for p in critic]
-    c_mu, c_nu = [m.clone() for m in pop.critic_mu], [v.clone() for v in pop.critic_nu]
-    c_count = pop.critic_count.clone()
-    _adam(new_critic, c_grads, c_mu, c_nu, c_count, hp.critic_lr)
+    new_critic, c_mu, c_nu = _adam(critic, c_grads, pop.critic_mu, pop.critic_nu, pop.critic_count, hp.critic_lr)
     embed, joint = _pairs(new_critic[:n_embed]), _pairs(new_critic[n_embed:])
 
     actor = _flat(pop.nets.actor)
@@ -159,21 +159,25 @@ def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_o
         qa = _q(embed, joint, obs, torch.tanh(pre))
         a_loss = -(weight * qa).sum(1) / norm[:, 0] + hp.preact_penalty[:, 0, 0] * (pre**2).mean((1, 2))
         a_grads = torch.autograd.grad(a_loss.sum(), a_params)
-    new_actor = [p.clone() for p in actor]
-    a_mu, a_nu = [m.clone() for m in pop.actor_mu], [v.clone() for v in pop.actor_nu]
-    a_count = pop.actor_count.clone()
-    _adam(new_actor, a_grads, a_mu, a_nu, a_count, hp.actor_lr)
+    new_actor, a_mu, a_nu = _adam(actor, a_grads, pop.actor_mu, pop.actor_nu, pop.actor_count, hp.actor_lr)
 
     ok = live & _finite_per_agent(c_loss[:, None], a_loss[:, None], *new_actor, *new_critic)
-    keep = ok.reshape(-1, 1, 1)
-    for old, new in zip(actor + critic, new_actor + new_critic):
-        old.copy_(torch.where(keep, new, old))
-    for old, new in zip(pop.actor_mu + pop.actor_nu + pop.critic_mu + pop.critic_nu, a_mu + a_nu + c_mu + c_nu):
-        old.copy_(torch.where(keep, new, old))
-    pop.actor_count.copy_(torch.where(ok, a_count, pop.actor_count))
-    pop.critic_count.copy_(torch.where(ok, c_count, pop.critic_count))
-    tau = hp.tau
+    if bool(ok.all()):  # the common case: take the new tensors as they are
+        pick = lambda new, old: new
+    else:
+        keep = ok.reshape(-1, 1, 1)
+        pick = lambda new, old: torch.where(keep, new, old)
+    actor, critic = [pick(n, o) for n, o in zip(new_actor, actor)], [pick(n, o) for n, o in zip(new_critic, critic)]
+    pop.nets.actor[:] = _pairs(actor)
+    pop.nets.embed[:], pop.nets.joint[:] = _pairs(critic[:n_embed]), _pairs(critic[n_embed:])
+    pop.actor_mu[:], pop.actor_nu[:] = [pick(n, o) for n, o in zip(a_mu, pop.actor_mu)], [
+        pick(n, o) for n, o in zip(a_nu, pop.actor_nu)]
+    pop.critic_mu[:], pop.critic_nu[:] = [pick(n, o) for n, o in zip(c_mu, pop.critic_mu)], [
+        pick(n, o) for n, o in zip(c_nu, pop.critic_nu)]
+    pop.actor_count.add_(ok.to(pop.actor_count.dtype))
+    pop.critic_count.add_(ok.to(pop.critic_count.dtype))
+    tau = hp.tau * ok.reshape(-1, 1, 1)  # agents that did not update keep their targets
     for t, s in zip(_flat(pop.target.actor) + _flat(pop.target.embed) + _flat(pop.target.joint), actor + critic):
-        t.copy_(torch.where(keep, (1.0 - tau) * t + tau * s, t))
+        t.lerp_(s, tau)
     pop.diverged.copy_(pop.diverged | (live & ~ok))
     return torch.stack([c_loss, a_loss, q.mean(1)], 1)
