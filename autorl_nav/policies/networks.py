@@ -12,12 +12,12 @@ from autorl_nav.env.config import EnvConfig
 Params = list  # [{"w": (n_in, n_out), "b": (n_out,)}, ...]
 
 
-def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float | None = 3e-3) -> Params:
-    """Layers for sizes (n_in, h1, ..., n_out): fan-in uniform init, final layer uniform +-final_scale (None: fan-in)."""
+def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = 3e-3) -> Params:
+    """Layers for sizes (n_in, h1, ..., n_out): fan-in uniform init, final layer uniform +-final_scale."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:])):
-        bound = final_scale if i == len(sizes) - 2 and final_scale is not None else 1.0 / np.sqrt(n_in)
+        bound = final_scale if i == len(sizes) - 2 else 1.0 / np.sqrt(n_in)
         kw, kb = jax.random.split(k)
         layers.append({"w": jax.random.uniform(kw, (n_in, n_out), minval=-bound, maxval=bound),
                        "b": jax.random.uniform(kb, (n_out,), minval=-bound, maxval=bound)})
@@ -49,10 +49,10 @@ def actor_apply(layers: Params, obs: jax.Array, scale: jax.Array) -> jax.Array:
 
 
 def init_critic(key: jax.Array, obs_dim: int, embed: tuple[int, ...], joint: tuple[int, ...], act_dim: int = 2) -> dict:
-    """Critic: {"embed": obs -> embed widths (fan-in init), "joint": (embed[-1] + act_dim) -> joint widths -> 1}.
+    """Critic: {"embed": obs -> embed widths, "joint": (embed[-1] + act_dim) -> joint widths -> 1}.
     An empty embed joins the action at the input (one MLP on [obs, action], as Stable-Baselines3 does)."""
     k_e, k_j = jax.random.split(key)
-    emb = init_mlp(k_e, (obs_dim, *embed), final_scale=None) if embed else []
+    emb = init_mlp(k_e, (obs_dim, *embed)) if embed else []
     return {"embed": emb, "joint": init_mlp(k_j, ((embed[-1] if embed else obs_dim) + act_dim, *joint, 1))}
 
 
