@@ -98,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")
     tr.add_argument("--eval-episodes", type=int, default=64, help="held-out episodes per evaluation")
     tr.add_argument("--backend", choices=("jax", "torch"), default="jax",
-                    help="where the DDPG updates run: compiled JAX, or PyTorch (faster on CPUs; needs torch)")
+                    help="where the DDPG updates run: compiled JAX, or PyTorch (needs torch; see bench/README.md)")
     tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")

@@ -36,7 +36,7 @@ class TrainConfig:
     eval_every: int = 50_000  # env steps per agent between evaluations
     eval_episodes: int = 64  # held-out episodes per evaluation
     eval_max_steps: int = 500  # evaluation episode limit [steps]
-    update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (faster on CPUs)
+    update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (bench/README.md)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
