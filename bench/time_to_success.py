@@ -2,7 +2,7 @@
 
 Prints one JSON line per method: held-out success against wall-clock time and env steps, the time to the
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
-bench/out/time_to_success.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3]
+bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
 """
 
 from __future__ import annotations
