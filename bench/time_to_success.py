@@ -50,21 +50,17 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     keys = jax.vmap(jax.random.key)(jnp.arange(len(presets) * seeds))
     with tempfile.TemporaryDirectory() as tmp:
         res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60)
-        rows = list(csv.DictReader((Path(tmp) / "eval.csv").open()))
+        wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
+        for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
+            wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
+    suffix = "" if backend == "jax" else f"-{backend}"
     out = []
     for j, preset in enumerate(presets):
-        agents = set(range(j * seeds, (j + 1) * seeds))
-        mine = [r for r in rows if int(r["agent"]) in agents]
-        points, spread = [], []
-        for s in sorted({int(r["env_steps"]) for r in mine}):
-            vals = [float(r["success"]) for r in mine if int(r["env_steps"]) == s]
-            wall = max(float(r["wall_s"]) for r in mine if int(r["env_steps"]) == s)
-            points.append((wall, s, float(np.mean(vals))))
-            spread.append(float(np.std(vals)))
-        per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]
-        out.append({"method": f"ours-ddpg-{preset}" + ("" if backend == "jax" else f"-{backend}"), "seeds": seeds, "population": len(presets) * seeds,
-                    "points": points, "final_success_std": spread[-1], "final_per_seed": per_seed[-1].tolist(),
-                    "best_per_seed": per_seed.max(0).tolist()})
+        per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
+        points = [(wall[int(s)], int(s), float(v)) for s, v in zip(res.eval_steps, per_seed.mean(1))]
+        out.append({"method": f"ours-ddpg-{preset}{suffix}", "seeds": seeds, "population": len(presets) * seeds,
+                    "points": points, "final_success_std": float(per_seed[-1].std()),
+                    "final_per_seed": per_seed[-1].tolist(), "best_per_seed": per_seed.max(0).tolist()})
     return out
 
 

@@ -18,6 +18,7 @@ from autorl_nav.train.evaluate import EvalStats
 TRAIN_COLUMNS = ("env_steps", "agent", "wall_s", "episodes", "train_success", "train_return", "critic_loss",
                  "actor_loss", "q_mean")
 EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
+BEST_POLICY = "agent_{}_best"  # policies/<name>: an agent's actor at its best held-out evaluation
 
 
 def config_dict(cfg: TrainConfig) -> dict:
@@ -141,7 +142,7 @@ class RunDir:
         for i in range(self.k):
             score = float(last.objective[i])
             if before is None or score > float(before[:, i].max()):
-                self.save_actor(f"agent_{i}_best", state.actor, i, {"env_steps": steps, "objective": score,
+                self.save_actor(BEST_POLICY.format(i), state.actor, i, {"env_steps": steps, "objective": score,
                                                                    "success": float(last.success[i])})
 
     def finish(self, result) -> None:
@@ -156,7 +157,7 @@ class RunDir:
             at = np.asarray(result.curves["objective"]).argmax(0)  # (K,) first evaluation with the best objective
             best = {"env_steps": result.eval_steps[at].tolist(),
                     **{name: np.asarray(v)[at, np.arange(self.k)].tolist() for name, v in result.curves.items()},
-                    "policies": [str(self.root / "policies" / f"agent_{i}_best.npz") for i in range(self.k)]}
+                    "policies": [str(self.root / "policies" / f"{BEST_POLICY.format(i)}.npz") for i in range(self.k)]}
         summary = {"agents": self.k, "env_steps_per_agent": int(np.asarray(result.state.steps)[0]),
                    "wall_s": round(result.wall_s, 1), "failed": result.failed.tolist(), "final_eval": final,
                    "best_eval": best, "policies": policies}

@@ -27,21 +27,20 @@ def _jax_critic(embed: list, joint: list) -> dict:
     return {"embed": _jax_layers(embed), "joint": _jax_layers(joint)}
 
 
-def _adam_state(template, mu: list, nu: list, count: torch.Tensor, tree):
+def _optax_adam_state(template, mu: list, nu: list, count: torch.Tensor, tree):
     """An optax ScaleByAdamState like template with moments mu, nu (flat tensors) shaped by tree(pairs)."""
     return template._replace(count=jnp.asarray(count.numpy().astype(np.int32)), mu=tree(mu), nu=tree(nu))
 
 
 def write_back(st: AgentState, pop: tu.TorchPopulation) -> AgentState:
     """st with the networks, targets, Adam states, update counts and divergence flags of pop."""
-    n_embed = 2 * len(pop.nets.embed)
-    critic_tree = lambda flat: _jax_critic(tu._pairs(flat[:n_embed]), tu._pairs(flat[n_embed:]))
+    critic_tree = lambda flat: _jax_critic(*tu.split_critic(flat, len(pop.nets.embed)))
     actor_tree = lambda flat: _jax_layers(tu._pairs(flat))
     return st._replace(
         actor=_jax_layers(pop.nets.actor), critic=_jax_critic(pop.nets.embed, pop.nets.joint),
         actor_target=_jax_layers(pop.target.actor), critic_target=_jax_critic(pop.target.embed, pop.target.joint),
-        actor_opt=_adam_state(st.actor_opt, pop.actor_mu, pop.actor_nu, pop.actor_count, actor_tree),
-        critic_opt=_adam_state(st.critic_opt, pop.critic_mu, pop.critic_nu, pop.critic_count, critic_tree),
+        actor_opt=_optax_adam_state(st.actor_opt, pop.actor_mu, pop.actor_nu, pop.actor_count, actor_tree),
+        critic_opt=_optax_adam_state(st.critic_opt, pop.critic_mu, pop.critic_nu, pop.critic_count, critic_tree),
         updates=jnp.asarray(pop.critic_count.numpy().astype(np.int32)), diverged=jnp.asarray(pop.diverged.numpy()))
 
 

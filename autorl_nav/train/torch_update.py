@@ -64,6 +64,11 @@ def _pairs(flat: list) -> list:
     return list(zip(flat[0::2], flat[1::2]))
 
 
+def split_critic(flat: list, n_embed_layers: int) -> tuple[list, list]:
+    """(embed pairs, joint pairs) of critic tensors in embed-then-joint flat order."""
+    return _pairs(flat[:2 * n_embed_layers]), _pairs(flat[2 * n_embed_layers:])
+
+
 def _adam_state(opt_state, flatten) -> tuple[list, list, torch.Tensor]:
     """(mu, nu, count) of an optax ScaleByAdamState (leading K axis), moments flattened like the params."""
     return flatten(opt_state.mu), flatten(opt_state.nu), torch.from_numpy(np.array(opt_state.count, np.int64))
@@ -143,14 +148,14 @@ def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_o
     live = ~pop.diverged if active is None else ~pop.diverged & active
 
     critic = _flat(pop.nets.embed) + _flat(pop.nets.joint)
-    n_embed = 2 * len(pop.nets.embed)
+    n_embed = len(pop.nets.embed)
     with torch.enable_grad():
         c_params = [p.detach().requires_grad_() for p in critic]
-        q = _q(_pairs(c_params[:n_embed]), _pairs(c_params[n_embed:]), obs, actions)
+        q = _q(*split_critic(c_params, n_embed), obs, actions)
         c_loss = (weight * (q - target) ** 2).sum(1) / norm[:, 0]  # (K,)
         c_grads = torch.autograd.grad(c_loss.sum(), c_params)
     new_critic, c_mu, c_nu = _adam(critic, c_grads, pop.critic_mu, pop.critic_nu, pop.critic_count, hp.critic_lr)
-    embed, joint = _pairs(new_critic[:n_embed]), _pairs(new_critic[n_embed:])
+    embed, joint = split_critic(new_critic, n_embed)
 
     actor = _flat(pop.nets.actor)
     with torch.enable_grad():
@@ -169,7 +174,7 @@ def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_o
         pick = lambda new, old: torch.where(keep, new, old)
     actor, critic = [pick(n, o) for n, o in zip(new_actor, actor)], [pick(n, o) for n, o in zip(new_critic, critic)]
     pop.nets.actor[:] = _pairs(actor)
-    pop.nets.embed[:], pop.nets.joint[:] = _pairs(critic[:n_embed]), _pairs(critic[n_embed:])
+    pop.nets.embed[:], pop.nets.joint[:] = split_critic(critic, n_embed)
     pop.actor_mu[:], pop.actor_nu[:] = [pick(n, o) for n, o in zip(a_mu, pop.actor_mu)], [
         pick(n, o) for n, o in zip(a_nu, pop.actor_nu)]
     pop.critic_mu[:], pop.critic_nu[:] = [pick(n, o) for n, o in zip(c_mu, pop.critic_mu)], [
