@@ -46,6 +46,46 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_search(args: argparse.Namespace) -> int:
+    """Run (or resume) the two-phase AutoRL search and print where its results are."""
+    import time
+
+    from autorl_nav.env.world_cache import get_world
+    from autorl_nav.search.autorl import Search, SearchSettings
+    from autorl_nav.search.executors import make_executor
+    from autorl_nav.search.presets import get_preset
+    from autorl_nav.search.spaces import parse_range
+
+    out = Path(args.out or f"runs/search_{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
+    if args.resume and not args.out:
+        print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
+        return 2
+    overrides = {k: getattr(args, k) for k in ("steps", "generation") if getattr(args, k) is not None}
+    if args.trials is not None:
+        overrides.update(phase1_trials=args.trials, phase2_trials=args.trials)
+    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, **overrides),
+                              out_dir=str(out), storage=args.storage, study=args.study, seed=args.seed,
+                              ranges=dict(parse_range(r) for r in args.range), phase2_objective=args.phase2_objective,
+                              backend=args.backend, resume=args.resume)
+    get_world(args.map)  # a missing or malformed map fails here, before any training
+    search = Search(settings)  # checks the ranges and the storage, before any training
+    executor = make_executor(args.executor, args.workers, args.address)
+    try:
+        summary = search.run(executor)
+    finally:
+        executor.close()
+    w1, w2 = summary["phase1"], summary["phase2"]
+    print(f"phase 1 winner: trial {w1['number']}, true objective {w1['reeval']['objective']:.3f} "
+          f"+- {w1['reeval']['objective_se']:.3f} on {w1['reeval_episodes']} fresh episodes "
+          f"(hand-tuned trial 0: {w1['seeded_reeval']['objective']:.3f})")
+    print(f"phase 2 winner: trial {w2['number']}, shaped return {w2['reeval']['shaped_return']:.2f}, "
+          f"true objective {w2['reeval']['objective']:.3f} +- {w2['reeval']['objective_se']:.3f}")
+    print(f"best policy: {summary['best_policy']}")
+    print(f"figures: {', '.join(summary['figures'])}")
+    print(f"trials: {summary['trials_table']}   dashboard: {summary['dashboard']}")
+    return 0
+
+
 def _cmd_maps(args: argparse.Namespace) -> int:
     """List the bundled maps with their size and free area."""
     from autorl_nav.sim.maps import bundled_map_names, load_map
@@ -103,6 +143,28 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     tr.set_defaults(fn=_cmd_train)
+    se = sub.add_parser("search", help="AutoRL: search the reward (phase 1), then the network widths (phase 2)")
+    se.add_argument("--task", choices=("p2p", "pf"), default="p2p")
+    se.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    se.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
+                    help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster)")
+    se.add_argument("--storage", help="Optuna storage URL (default: sqlite file study.db in --out)")
+    se.add_argument("--study", default="autorl", help="study name prefix (phases are <study>-phase1, -phase2)")
+    se.add_argument("--executor", choices=("local", "ray"), default="local")
+    se.add_argument("--workers", type=int, default=1, help="local executor: worker processes (1: this process)")
+    se.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    se.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
+                    help="override a search range, e.g. reward.goal=0:30 or actor_widths.0=8:128 (repeatable)")
+    se.add_argument("--phase2-objective", choices=("return", "true"), default="return",
+                    help="phase 2 maximizes the shaped return (the paper) or the true objective")
+    se.add_argument("--trials", type=int, help="override the preset's trials per phase")
+    se.add_argument("--generation", type=int, help="override the preset's trials per generation (CMA-ES popsize)")
+    se.add_argument("--steps", type=int, help="override the preset's env steps per trial")
+    se.add_argument("--seed", type=int, default=0, help="seeds the samplers and every trial's training")
+    se.add_argument("--backend", choices=("jax", "torch"), default="jax", help="DDPG update backend")
+    se.add_argument("--out", help="search directory (default runs/search_<task>_<map>_<time>)")
+    se.add_argument("--resume", action="store_true", help="continue the search stored for --out / --storage")
+    se.set_defaults(fn=_cmd_search)
     maps = sub.add_parser("maps", help="list the bundled maps")
     maps.set_defaults(fn=_cmd_maps)
     render = sub.add_parser("render", help="write a rendered frame of an environment to a PNG")
@@ -117,15 +179,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: parse, run, and turn known input errors into a message and exit code 2."""
     args = build_parser().parse_args(argv)
-    for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes"):
-        if getattr(args, name, 1) < 1:
+    for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes", "workers", "trials", "generation"):
+        if getattr(args, name, None) is not None and getattr(args, name) < 1:
             print(f"autorl-nav: error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
     from autorl_nav.sim.maps import MapError
 
     try:
         return args.fn(args)
-    except (MapError, ValueError) as err:  # CheckpointError and PolicyFileError are ValueErrors too
+    except (MapError, ValueError) as err:  # CheckpointError, PolicyFileError, StorageError, SearchSpaceError too
         print(f"autorl-nav: error: {err}", file=sys.stderr)
         return 2
 

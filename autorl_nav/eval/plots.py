@@ -38,13 +38,7 @@ def plot_trajectories(occupied: np.ndarray, resolution: float, origin: tuple[flo
     ax.legend(loc="upper right", fontsize=9)
     ax.set_aspect("equal")
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    paths = [out.with_suffix(".png"), out.with_suffix(".svg")]
-    for p in paths:
-        fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return paths
+    return _save(fig, out)
 
 
 def plot_learning_curves(eval_csv: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:
@@ -70,9 +64,71 @@ def plot_learning_curves(eval_csv: Path, out: Path, metrics: tuple[str, ...] = (
         ax.legend()
     fig.suptitle("held-out evaluation")
     fig.tight_layout()
+    return _save(fig, out)
+
+
+def _save(fig, out: Path) -> list[Path]:
+    """Save a figure as out.png and out.svg and close it."""
     out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     paths = [out.with_suffix(".png"), out.with_suffix(".svg")]
     for p in paths:
         fig.savefig(p, dpi=110)
     plt.close(fig)
     return paths
+
+
+def _num(text: str) -> float:
+    """A CSV cell as a float (NaN when empty)."""
+    return float(text) if text not in ("", "None") else float("nan")
+
+
+def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> list[Path]:
+    """The paper's Fig. 4: each phase's objective against trial number (completed trials as dots with their
+    standard error, failed ones as crosses at the bottom, the best so far as a step line). Writes out.png/.svg."""
+    import csv
+
+    rows = list(csv.DictReader(Path(trials_csv).open()))
+    phases = sorted({int(r["phase"]) for r in rows})
+    fig, axes = plt.subplots(1, max(len(phases), 1), figsize=(6 * max(len(phases), 1), 4), squeeze=False)
+    for ax, phase in zip(axes[0], phases):
+        mine = sorted((r for r in rows if int(r["phase"]) == phase), key=lambda r: int(r["number"]))
+        done = [r for r in mine if r["state"] == "COMPLETE"]
+        x = np.array([int(r["number"]) for r in done])
+        y = np.array([_num(r["value"]) for r in done])
+        se = np.array([_num(r["objective_se"]) if phase_labels[phase].startswith("true") else 0.0 for r in done])
+        ax.errorbar(x, y, yerr=se, fmt="o", ms=4, color="tab:blue", alpha=0.8, label="trial")
+        if len(y):
+            ax.step(x, np.maximum.accumulate(y), where="post", color="tab:orange", lw=2, label="best so far")
+            seeded = [int(r["number"]) for r in done if r["seeded"]]
+            ax.plot(seeded, [y[list(x).index(n)] for n in seeded], "s", color="tab:green", ms=8, label="hand-tuned")
+        failed = [int(r["number"]) for r in mine if r["state"] == "FAIL"]
+        if failed:
+            ax.plot(failed, [np.nanmin(y) if len(y) else 0] * len(failed), "x", color="tab:red", label="failed")
+        ax.set_xlabel("trial")
+        ax.set_ylabel(phase_labels[phase])
+        ax.set_title(f"phase {phase}: {'reward' if phase == 1 else 'network'} shaping")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def plot_best_curves(curves_json: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:
+    """Learning curves (held-out evaluations against env steps) of the best trial of each phase, from
+    best_curves.json. Writes out.png/.svg."""
+    import json
+
+    data = json.loads(Path(curves_json).read_text())
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        for (phase, d), color in zip(sorted(data.items()), COLORS):
+            ax.plot(d["eval_steps"], d["curve"].get(metric, []), "o-", color=color,
+                    label=f"phase {phase} best (trial {d['number']})")
+        ax.set_xlabel("env steps")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("best trial of each phase, held-out evaluation")
+    fig.tight_layout()
+    return _save(fig, out)

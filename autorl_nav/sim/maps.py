@@ -228,3 +228,14 @@ def _to_uint8(image: Image.Image) -> np.ndarray:
     if mode in ("CMYK", "YCbCr", "LAB", "HSV", "RGBX"):
         return np.asarray(image.convert("RGB"), dtype=np.uint8)
     raise ValueError(f"unsupported image mode {mode!r}")
+
+
+def save_map(m: OccupancyMap, yaml_path: str | os.PathLike) -> Path:
+    """Write m as a ROS map_server pair: <name>.pgm (occupied 0, free 254) and the YAML beside it."""
+    yaml_path = Path(yaml_path)
+    yaml_path.parent.mkdir(parents=True, exist_ok=True)
+    image = yaml_path.with_suffix(".pgm")
+    Image.fromarray(np.where(m.occupied[::-1], 0, 254).astype(np.uint8)).save(image)
+    yaml_path.write_text(f"image: {image.name}\nresolution: {m.resolution}\norigin: {list(m.origin)}\n"
+                         "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return yaml_path

@@ -38,18 +38,19 @@ def actor_policy(cfg: TrainConfig, actor: list) -> Policy:
     return Policy(name="ddpg", init=lambda key: jnp.zeros(()), act=act)
 
 
-def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World) -> Scenario:
-    """(n, ...) the fixed evaluation episodes, from the held-out seed."""
+def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World, seed: int = EVAL_SEED) -> Scenario:
+    """(n, ...) the fixed evaluation episodes, from a held-out seed."""
     env = NavEnv(cfg.env)
-    keys = jax.random.split(jax.random.key(EVAL_SEED), cfg.eval_episodes)
+    keys = jax.random.split(jax.random.key(seed), cfg.eval_episodes)
     return jax.vmap(env.sample_scenario, in_axes=(0, None, None))(keys, params, world)
 
 
-def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, scenarios: Scenario) -> EvalStats:
+def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, scenarios: Scenario,
+             seed: int = EVAL_SEED) -> EvalStats:
     """Run the actor on every evaluation scenario twice: under eval_params (objective) and training rules (return)."""
     env = NavEnv(cfg.env)
     policy = actor_policy(cfg, actor)
-    keys = jax.random.split(jax.random.fold_in(jax.random.key(EVAL_SEED), 1), cfg.eval_episodes)
+    keys = jax.random.split(jax.random.fold_in(jax.random.key(seed), 1), cfg.eval_episodes)
     strict = eval_params(params, cfg.eval_max_steps)
     run = lambda p: jax.vmap(lambda s, k: rollout(env, policy, p, world, s, k, cfg.eval_max_steps))(scenarios, keys)
     ev, tr = run(strict), run(params._replace(max_steps=jnp.minimum(params.max_steps, cfg.eval_max_steps)))

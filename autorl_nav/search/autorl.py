@@ -1,0 +1,300 @@
+"""AutoRL (the paper's Algorithms 1 and 2): phase 1 shapes the reward for the true objective, phase 2 the
+network widths for the shaped return. A thin layer over Optuna ask/tell: ask one CMA-ES generation, train it
+as a few vmapped populations (one per static shape), tell all, export the best policy, repeat."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+from tqdm import tqdm
+
+from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
+from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc
+from autorl_nav.search.storage import default_url, masked, open_storage, open_study
+from autorl_nav.search.trials import PopulationJob, ReevalJob, run_population, run_reeval, steps_done
+from autorl_nav.train.config import stack_hparams
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """One search: what to train, its budget, where its trials are stored."""
+
+    task: str
+    map: str
+    preset: SearchPreset
+    out_dir: str
+    storage: str | None = None  # Optuna storage URL; None: sqlite file in out_dir
+    study: str = "autorl"  # study name prefix; phases are <study>-phase1 and <study>-phase2
+    seed: int = 0  # seeds the samplers and every trial's training key
+    ranges: dict = field(default_factory=dict)  # {param: (low, high)} overrides of the default ranges
+    phase2_objective: str = "return"  # "return": shaped return as in the paper; "true": the true objective
+    backend: str = "jax"  # DDPG update backend
+    resume: bool = False
+
+    def __post_init__(self) -> None:
+        """Reject values out of range, naming the field."""
+        if self.phase2_objective not in PHASE2_OBJECTIVES:
+            raise ValueError(f"phase2_objective must be one of {PHASE2_OBJECTIVES}, got {self.phase2_objective!r}")
+
+    @property
+    def storage_url(self) -> str:
+        """The storage URL in use."""
+        return self.storage or default_url(self.out_dir)
+
+
+def _score(settings: SearchSettings, phase: int, outcome: dict) -> float:
+    """The value a phase maximizes: the true objective in phase 1, the shaped return (or objective) in phase 2."""
+    use_return = phase == 2 and settings.phase2_objective == "return"
+    return float(outcome["shaped_return" if use_return else "objective"])
+
+
+def _sampler(settings: SearchSettings, phase: int, generation: int, study: optuna.Study) -> optuna.samplers.BaseSampler:
+    """CMA-ES with margin (integers and widths); the first generation random (after the seeded trial); its
+    initial mean the best trial of that first generation. Seeded per generation, so a resume asks the same."""
+    done = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
+    x0 = max(done, key=lambda t: t.value).params if done else None
+    seed = settings.seed * 1_000 + phase * 100 + generation
+    return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, popsize=settings.preset.generation,
+                                        n_startup_trials=settings.preset.generation, with_margin=True,
+                                        independent_sampler=optuna.samplers.RandomSampler(seed=seed),
+                                        warn_independent_sampling=False)
+
+
+class Search:
+    """The driver: runs both phases against one storage with one executor."""
+
+    def __init__(self, settings: SearchSettings, progress: bool = True):
+        self.s, self.progress, self.executor = settings, progress, None
+        self.out = Path(settings.out_dir)
+        self.spaces = search_spaces(settings.task, settings.ranges)
+        if settings.storage is None:  # the default storage lives in the search directory
+            self.out.mkdir(parents=True, exist_ok=True)
+        self.storage = open_storage(settings.storage_url)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.t0 = time.perf_counter()
+
+    # --- identity and trial setups --------------------------------------------------------------
+    def identity(self, phase: int, reward: dict | None) -> dict:
+        """What a study was made for; a resumed study must match it exactly."""
+        s = self.s
+        return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": asdict(s.preset), "seed": s.seed,
+                                      "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
+                                      "phase2_objective": s.phase2_objective, "backend": s.backend}))
+
+    def setup(self, phase: int, params: dict, reward: dict | None):
+        """(TrainConfig, Hparams) of a trial of this phase."""
+        if phase == 1:
+            return trial_setup(self.s.task, self.s.map, self.s.preset, params, None, self.s.backend)
+        return trial_setup(self.s.task, self.s.map, self.s.preset, reward, params, self.s.backend)
+
+    # --- one generation -------------------------------------------------------------------------
+    def ask_generation(self, study: optuna.Study, phase: int, generation: int, n: int) -> list[optuna.Trial]:
+        """n new trials of one CMA-ES generation."""
+        study.sampler = _sampler(self.s, phase, generation, study)
+        dists = distributions(self.spaces[phase])
+        trials = [study.ask(fixed_distributions=dists) for _ in range(n)]
+        for t in trials:
+            t.set_user_attr("generation", generation)
+        return trials
+
+    def job(self, phase: int, members: list[tuple[int, dict]], run_dir: Path, reward: dict | None) -> PopulationJob:
+        """One population job of trials (number, params) that share a static shape."""
+        setups = [self.setup(phase, params, reward) for _, params in members]
+        hp = hparams_to_numpy(stack_hparams([hp for _, hp in setups]))
+        return PopulationJob(setups[0][0], hp, tuple(n for n, _ in members), self.s.seed, phase, str(run_dir))
+
+    def plan(self, phase: int, generation: int, trials: list[optuna.Trial], reward: dict | None) -> list[PopulationJob]:
+        """A new generation as populations: trials grouped by static shape, at most preset.population per job;
+        each trial remembers its population's run directory (a resume rebuilds the same jobs from it)."""
+        groups: dict = {}
+        for t in sorted(trials, key=lambda t: t.number):
+            groups.setdefault(self.setup(phase, t.params, reward)[0], []).append(t)
+        jobs = []
+        for members in groups.values():
+            for j in range(0, len(members), self.s.preset.population):
+                part = members[j:j + self.s.preset.population]
+                run_dir = self.out / "trials" / f"phase{phase}" / f"gen{generation:03d}_pop{len(jobs)}"
+                for t in part:
+                    t.set_user_attr("run_dir", str(run_dir))
+                jobs.append(self.job(phase, [(t.number, t.params) for t in part], run_dir, reward))
+        return jobs
+
+    def replan(self, study: optuna.Study, phase: int, running: list, reward: dict | None) -> list[PopulationJob]:
+        """The jobs of an interrupted generation, rebuilt from the run directories its trials remember (with
+        every member, told or not, so that each population matches its checkpoint)."""
+        everyone = study.get_trials(deepcopy=False)
+        jobs = []
+        for run_dir in sorted({t.user_attrs["run_dir"] for t in running}):
+            members = sorted((t.number, t.params) for t in everyone if t.user_attrs.get("run_dir") == run_dir)
+            jobs.append(self.job(phase, members, Path(run_dir), reward))
+        return jobs
+
+    def run_generation(self, study: optuna.Study, phase: int, generation: int, jobs: list[PopulationJob],
+                       trials: list[optuna.Trial], n_total: int) -> None:
+        """Train the generation's populations, tell each of `trials` as its population finishes."""
+        by_number = {t.number: t for t in trials}
+        futures = {self.executor.submit(run_population, job): job for job in jobs}
+        total = sum(len(j.numbers) for j in jobs) * self.s.preset.steps
+        done_before = len(study.get_trials(deepcopy=False, states=FINISHED))
+        bar = tqdm(total=total, unit="step", unit_scale=True, disable=not self.progress, smoothing=0.05,
+                   desc=f"phase {phase} generation {generation}")
+        pending, told = set(futures), 0
+        while pending:
+            finished, pending = cf.wait(pending, timeout=2.0)
+            for fut in finished:
+                job = futures[fut]
+                try:
+                    outcomes = fut.result()
+                except Exception as err:  # noqa: BLE001 - a lost worker fails its trials, not the search
+                    outcomes = [{"number": n, "failed": True, "error": f"{type(err).__name__}: {err}"}
+                                for n in job.numbers]
+                for o in outcomes:
+                    if o["number"] in by_number:
+                        self.tell(study, phase, by_number[o["number"]], o)
+                        told += 1
+            steps = sum(len(j.numbers) * (self.s.preset.steps if f not in pending else steps_done(j.run_dir))
+                        for f, j in futures.items())
+            bar.update(max(steps - bar.n, 0))
+            bar.set_postfix(trials=f"{done_before + told}/{n_total}", best=_best_text(study))
+        bar.close()
+
+    def tell(self, study: optuna.Study, phase: int, trial: optuna.Trial, outcome: dict) -> None:
+        """Store a trial's outcome (parameters are already stored) and finish it."""
+        for key in ("objective", "objective_se", "success", "collision", "shaped_return", "eval_steps", "curve",
+                    "policy", "run_dir", "agent", "wall_s", "error"):
+            if key in outcome and outcome[key] is not None:
+                trial.set_user_attr(key, outcome[key])
+        if outcome.get("failed"):
+            study.tell(trial, state=TrialState.FAIL)
+        else:
+            study.tell(trial, _score(self.s, phase, outcome))
+
+    # --- one phase ------------------------------------------------------------------------------
+    def run_phase(self, phase: int, reward: dict | None) -> dict:
+        """Run a phase to its trial budget (continuing a stored one), re-evaluate its top trials, name the winner:
+        {'number', 'params', 'policy', 'objective', ...}."""
+        n_total = self.s.preset.phase1_trials if phase == 1 else self.s.preset.phase2_trials
+        study = open_study(self.storage, f"{self.s.study}-phase{phase}", self.identity(phase, reward), self.s.resume)
+        if not study.get_trials(deepcopy=False):
+            study.enqueue_trial(seeded_point(self.spaces[phase]), user_attrs={"seeded": "hand-tuned defaults"})
+        while True:
+            running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+            finished = len(study.get_trials(deepcopy=False, states=FINISHED))
+            if running:  # a generation interrupted by a kill: train the same trials again, from their checkpoints
+                generation = int(running[0].user_attrs["generation"])
+                unplanned = [t for t in running if "run_dir" not in t.user_attrs]
+                for t in unplanned:  # killed while the generation was being asked
+                    study.tell(optuna.Trial(study, t._trial_id), state=TrialState.FAIL)
+                running = [t for t in running if "run_dir" in t.user_attrs]
+                trials = [optuna.Trial(study, t._trial_id) for t in running]
+                jobs = self.replan(study, phase, running, reward)
+            elif finished < n_total:
+                generation = 1 + max((int(t.user_attrs.get("generation", -1))
+                                      for t in study.get_trials(deepcopy=False)), default=-1)
+                trials = self.ask_generation(study, phase, generation, min(self.s.preset.generation, n_total - finished))
+                jobs = self.plan(phase, generation, trials, reward)
+            else:
+                break
+            if jobs:
+                self.run_generation(study, phase, generation, jobs, trials, n_total)
+                self.export_best(study, phase)
+                self.write_outputs()
+        return self.name_winner(study, phase, reward)
+
+    def name_winner(self, study: optuna.Study, phase: int, reward: dict | None) -> dict:
+        """Re-evaluate the top trials (and the seeded trial 0) on fresh episodes; the best re-evaluated score wins."""
+        done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if not done:
+            raise RuntimeError(f"phase {phase}: every trial failed; see {self.out / 'trials.csv'}")
+        stored = study.user_attrs.get("reeval", {})
+        top = sorted(done, key=lambda t: t.value, reverse=True)[:self.s.preset.reeval_top]
+        chosen = {t.number: t for t in top + [t for t in done if t.number == 0]}
+        todo = [n for n in chosen if str(n) not in stored]
+        futures = []
+        for n in todo:
+            t = chosen[n]
+            cfg, hp = self.setup(phase, t.params, reward)
+            job = ReevalJob(replace(cfg, eval_episodes=self.s.preset.reeval_episodes),
+                            {k: np.asarray(v) for k, v in hp.env._asdict().items()}, t.user_attrs["policy"], n)
+            futures.append(self.executor.submit(run_reeval, job))
+        for fut in futures:
+            r = fut.result()
+            stored[str(r["number"])] = r
+        study.set_user_attr("reeval", stored)
+        score = lambda n: _score(self.s, phase, stored[str(n)])
+        winner = max(chosen, key=lambda n: (score(n), -n))
+        t = chosen[winner]
+        result = {"phase": phase, "number": winner, "params": t.params, "policy": t.user_attrs["policy"],
+                  "objective": t.user_attrs["objective"], "shaped_return": t.user_attrs["shaped_return"],
+                  "reeval": stored[str(winner)], "seeded_reeval": stored.get("0"),
+                  "reeval_episodes": self.s.preset.reeval_episodes}
+        study.set_user_attr("winner", result)
+        self.copy_policy(t.user_attrs["policy"], self.out / "best" / f"phase{phase}_policy")
+        return result
+
+    # --- outputs --------------------------------------------------------------------------------
+    def copy_policy(self, src: str, dst: Path) -> None:
+        """Copy a saved policy pair (.npz + .json) to dst, each file replaced atomically."""
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        for suffix in (".npz", ".json"):
+            tmp = dst.with_name(f".{dst.name}{suffix}.tmp")
+            shutil.copyfile(Path(src).with_suffix(suffix), tmp)
+            os.replace(tmp, dst.with_suffix(suffix))
+
+    def export_best(self, study: optuna.Study, phase: int) -> None:
+        """After a generation: the phase's best trial so far as best/phase<p>_current and best_policy."""
+        done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if done:
+            best = max(done, key=lambda t: t.value)
+            self.copy_policy(best.user_attrs["policy"], self.out / "best_policy")
+            (self.out / "best_policy_trial.json").write_text(json.dumps(
+                {"phase": phase, "number": best.number, "value": best.value, "params": best.params}, indent=1))
+
+    def write_outputs(self) -> None:
+        """trials.csv of both phases and the search figures."""
+        from autorl_nav.eval.plots import plot_best_curves, plot_search
+        from autorl_nav.search.report import write_trials_table
+
+        write_trials_table(self.storage, self.s.study, self.out / "trials.csv")
+        labels = {1: "true objective", 2: "true objective" if self.s.phase2_objective == "true" else "shaped return"}
+        plot_search(self.out / "trials.csv", self.out / "search_progress", labels)
+        plot_best_curves(self.out / "best_curves.json", self.out / "best_learning_curves")
+
+    def run(self, executor) -> dict:
+        """Both phases with jobs on `executor`; returns and writes summary.json."""
+        self.executor = executor
+        w1 = self.run_phase(1, None)
+        w2 = self.run_phase(2, w1["params"])
+        self.copy_policy(w2["policy"], self.out / "best_policy")
+        (self.out / "best_policy_trial.json").write_text(json.dumps(
+            {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
+        self.write_outputs()
+        summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name,
+                   "storage": masked(self.s.storage_url), "wall_s": round(time.perf_counter() - self.t0, 1),
+                   "phase1": w1, "phase2": w2, "best_policy": str(self.out / "best_policy.npz"),
+                   "trials_table": str(self.out / "trials.csv"),
+                   "figures": [str(self.out / f"{n}.png") for n in ("search_progress", "best_learning_curves")],
+                   "dashboard": f"optuna-dashboard {masked(self.s.storage_url)}"}
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=1))
+        return summary
+
+
+def _best_text(study: optuna.Study) -> str:
+    """'0.42 (#7)' for the best completed trial so far, '-' before one exists."""
+    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    if not done:
+        return "-"
+    best = max(done, key=lambda t: t.value)
+    return f"{best.value:.3g} (#{best.number})"

@@ -1,0 +1,72 @@
+"""Where a generation's jobs run: this process, one process per core, or a Ray cluster. Every executor
+answers submit(fn, job) with a concurrent.futures.Future; which trials share a population is decided by the
+driver, never here, so the same seeds give the same trials on every executor."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+from typing import Callable
+
+EXECUTORS = ("local", "ray")
+
+
+class LocalExecutor:
+    """workers = 1: jobs run one at a time in a thread of this process; more: one spawned process per worker."""
+
+    def __init__(self, workers: int = 1):
+        if workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {workers}")
+        self.workers = workers
+        if workers == 1:
+            self._pool = cf.ThreadPoolExecutor(max_workers=1)
+        else:
+            self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, fn: Callable, job) -> cf.Future:
+        """Run fn(job) when a worker is free."""
+        return self._pool.submit(fn, job)
+
+    def close(self) -> None:
+        """Wait for running jobs and release the workers."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayExecutor:
+    """Jobs as Ray tasks (one CPU each by default) on the cluster at `address` ('local' starts one here)."""
+
+    def __init__(self, address: str | None = None, cpus_per_job: float = 1.0):
+        try:
+            import ray
+        except ImportError:
+            raise ValueError("--executor ray needs Ray: pip install 'autorl-nav[ray]'") from None
+        self._ray = ray
+        if not ray.is_initialized():
+            try:
+                ray.init(address=None if address in (None, "local") else address, include_dashboard=False,
+                         log_to_driver=False, runtime_env={"env_vars": {"AUTORL_NAV_CACHE": os.environ.get(
+                             "AUTORL_NAV_CACHE", "")}} if os.environ.get("AUTORL_NAV_CACHE") else None)
+            except (ConnectionError, RuntimeError, ValueError) as err:
+                raise ValueError(f"--address {address!r}: cannot connect to a Ray cluster: {err}") from None
+        self._cpus = cpus_per_job
+        self._remote = {}
+
+    def submit(self, fn: Callable, job) -> cf.Future:
+        """Run fn(job) as a Ray task; the Future resolves to its return value."""
+        if fn not in self._remote:
+            self._remote[fn] = self._ray.remote(num_cpus=self._cpus)(fn)
+        return self._remote[fn].remote(job).future()
+
+    def close(self) -> None:
+        """Leave the cluster running; disconnect this driver."""
+        self._ray.shutdown()
+
+
+def make_executor(name: str, workers: int = 1, address: str | None = None):
+    """An executor by name; ValueError naming the option if unknown."""
+    if name == "local":
+        return LocalExecutor(workers)
+    if name == "ray":
+        return RayExecutor(address)
+    raise ValueError(f"--executor must be one of {EXECUTORS}, got {name!r}")

@@ -1,0 +1,95 @@
+"""Search budgets (quick, standard, paper) and how a trial's parameters become a training setup."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from autorl_nav.env.config import reward_terms
+from autorl_nav.train.config import Hparams, TrainConfig, make_hparams, make_train_config
+from autorl_nav.search.spaces import WIDTH_FIELDS
+
+PHASE2_OBJECTIVES = ("return", "true")
+
+
+@dataclass(frozen=True)
+class SearchPreset:
+    """Budget of a two-phase search; every trial trains `steps` env steps and is judged on its last evaluation."""
+
+    name: str
+    phase1_trials: int  # n_g of phase 1 (reward shaping)
+    phase2_trials: int  # n_g of phase 2 (network shaping)
+    generation: int  # n_mc: trials trained at once, the CMA-ES population size
+    population: int  # most trials trained as one vmapped population (one process)
+    steps: int  # env steps per trial
+    n_envs: int  # parallel environments per agent
+    buffer_size: int  # replay transitions per agent
+    eval_every: int  # env steps between evaluations (the learning curve)
+    eval_episodes: int  # held-out episodes of each evaluation (the objective is the last one)
+    reeval_top: int  # best trials of a phase re-evaluated before a winner is named
+    reeval_episodes: int  # episodes of that re-evaluation, from seeds no evaluation used
+
+    def __post_init__(self) -> None:
+        """Reject values out of range, naming the field."""
+        for name in ("phase1_trials", "phase2_trials", "generation", "population", "steps", "n_envs", "buffer_size",
+                     "eval_every", "eval_episodes", "reeval_top", "reeval_episodes"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"SearchPreset.{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.generation < 2:
+            raise ValueError(f"SearchPreset.generation must be >= 2 (CMA-ES needs a population), got {self.generation}")
+
+
+PRESETS = {
+    # 2 cores, at most 15 minutes: 2 generations of rewards, 1 of widths (bench/autorl_quick.py measures it)
+    "quick": SearchPreset("quick", phase1_trials=8, phase2_trials=4, generation=4, population=4, steps=40_000,
+                          n_envs=8, buffer_size=40_000, eval_every=20_000, eval_episodes=100, reeval_top=2,
+                          reeval_episodes=200),
+    # one workstation, a few hours: 6 generations of rewards, 3 of widths
+    "standard": SearchPreset("standard", phase1_trials=48, phase2_trials=24, generation=8, population=8,
+                             steps=400_000, n_envs=8, buffer_size=200_000, eval_every=50_000, eval_episodes=200,
+                             reeval_top=4, reeval_episodes=500),
+    # the paper's budget, for a cluster: 1000 trials per phase, 100 at a time, 5M steps each
+    "paper": SearchPreset("paper", phase1_trials=1000, phase2_trials=1000, generation=100, population=10,
+                          steps=5_000_000, n_envs=8, buffer_size=1_000_000, eval_every=250_000, eval_episodes=200,
+                          reeval_top=10, reeval_episodes=1000),
+}
+
+
+def get_preset(name: str, **overrides) -> SearchPreset:
+    """A named preset with field overrides; ValueError listing the names if unknown."""
+    if name not in PRESETS:
+        raise ValueError(f"search preset must be one of {tuple(PRESETS)}, got {name!r}")
+    return dataclasses.replace(PRESETS[name], **overrides)
+
+
+def reward_overrides(task: str, values: dict) -> tuple[dict, dict]:
+    """Phase-1 values -> (EnvConfig overrides, EnvParams overrides)."""
+    static = {k: int(values[k]) for k in ("history", "n_partial") if k in values}
+    params = {k: float(v) for k, v in values.items() if not k.startswith("reward.") and k not in static}
+    params["reward"] = tuple(float(values[f"reward.{t}"]) for t in reward_terms(task))
+    return static, params
+
+
+def width_overrides(values: dict) -> dict:
+    """Phase-2 values -> TrainConfig width fields."""
+    return {field: tuple(int(values[f"{field}.{i}"]) for i in range(n)) for field, n in WIDTH_FIELDS}
+
+
+def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: dict | None = None,
+                backend: str = "jax") -> tuple[TrainConfig, Hparams]:
+    """(TrainConfig, Hparams) of one trial: phase-1 values `reward`, phase-2 values `widths` (None: the defaults)."""
+    static, params = reward_overrides(task, reward)
+    cfg = make_train_config(task, "default", map=map_, total_steps=preset.steps, n_envs=preset.n_envs,
+                            buffer_size=preset.buffer_size, eval_every=preset.eval_every,
+                            eval_episodes=preset.eval_episodes, update_backend=backend,
+                            learning_starts=min(5_000, preset.steps // 4), env_overrides=static,
+                            **(width_overrides(widths) if widths else {}))
+    return cfg, make_hparams(task, "default", **params)
+
+
+def hparams_to_numpy(hp: Hparams) -> Hparams:
+    """Hparams with NumPy leaves (they pickle to worker processes without JAX device state)."""
+    return Hparams(*(hp.env._replace(**{k: np.asarray(v) for k, v in hp.env._asdict().items()}),
+                     *(np.asarray(v) for v in hp[1:])))

@@ -1,0 +1,69 @@
+"""The search's result files: trials.csv (every trial of both phases) and best_curves.json (learning curves of
+each phase's best trial), written from the Optuna storage, each replaced atomically."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+
+import optuna
+from optuna.trial import TrialState
+
+COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "objective_se", "success", "collision",
+           "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "seeded", "wall_s",
+           "policy", "error")
+
+
+def _replace_text(path: Path, text: str) -> None:
+    """Write text to path through a temporary file and a rename."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def phase_studies(storage, prefix: str) -> dict[int, optuna.Study]:
+    """{phase: study} of the phases that exist in the storage."""
+    names = {s.study_name for s in optuna.get_all_study_summaries(storage)}
+    return {p: optuna.load_study(study_name=f"{prefix}-phase{p}", storage=storage) for p in (1, 2)
+            if f"{prefix}-phase{p}" in names}
+
+
+def trial_rows(study: optuna.Study, phase: int) -> list[dict]:
+    """One flat row per trial: outcome, re-evaluation and parameters (p.<name>)."""
+    reeval = study.user_attrs.get("reeval", {})
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        a, r = t.user_attrs, reeval.get(str(t.number), {})
+        row = {"phase": phase, "number": t.number, "generation": a.get("generation"), "state": t.state.name,
+               "value": t.value, "seeded": a.get("seeded", ""), "reeval_objective": r.get("objective"),
+               "reeval_objective_se": r.get("objective_se"), "reeval_shaped_return": r.get("shaped_return"),
+               "error": (a.get("error") or "").splitlines()[0] if a.get("error") else ""}
+        row.update({k: a.get(k) for k in ("objective", "objective_se", "success", "collision", "shaped_return",
+                                          "wall_s", "policy")})
+        row.update({f"p.{k}": v for k, v in t.params.items()})
+        rows.append(row)
+    return rows
+
+
+def write_trials_table(storage, prefix: str, path: Path) -> list[dict]:
+    """Write trials.csv and best_curves.json next to it; returns the rows."""
+    studies = phase_studies(storage, prefix)
+    rows = [row for p, st in studies.items() for row in trial_rows(st, p)]
+    params = sorted({k for r in rows for k in r if k.startswith("p.")})
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=[*COLUMNS, *params])
+    w.writeheader()
+    w.writerows(rows)
+    _replace_text(Path(path), buf.getvalue())
+    curves = {}
+    for p, st in studies.items():
+        done = st.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if done:
+            best = max(done, key=lambda t: t.value)
+            curves[str(p)] = {"number": best.number, "eval_steps": best.user_attrs.get("eval_steps", []),
+                              "curve": best.user_attrs.get("curve", {})}
+    _replace_text(Path(path).with_name("best_curves.json"), json.dumps(curves, indent=1))
+    return rows
