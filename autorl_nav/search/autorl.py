@@ -9,6 +9,7 @@ import json
 import os
 import shutil
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -20,7 +21,8 @@ from tqdm import tqdm
 from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
 from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc
 from autorl_nav.search.storage import default_url, masked, open_storage, open_study
-from autorl_nav.search.trials import PopulationJob, ReevalJob, run_population, run_reeval, steps_done
+from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, run_population, run_reeval,
+                                      steps_done)
 from autorl_nav.train.config import stack_hparams
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -66,10 +68,13 @@ def _sampler(settings: SearchSettings, phase: int, generation: int, study: optun
     done = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
     x0 = max(done, key=lambda t: t.value).params if done else None
     seed = settings.seed * 1_000 + phase * 100 + generation
-    return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, popsize=settings.preset.generation,
-                                        n_startup_trials=settings.preset.generation, with_margin=True,
-                                        independent_sampler=optuna.samplers.RandomSampler(seed=seed),
-                                        warn_independent_sampling=False)
+    with warnings.catch_warnings():  # x0 is deprecated from Optuna 4.9 (removed in 6, above our pin), margin experimental
+        warnings.simplefilter("ignore", FutureWarning)
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, popsize=settings.preset.generation,
+                                            n_startup_trials=settings.preset.generation, with_margin=True,
+                                            independent_sampler=optuna.samplers.RandomSampler(seed=seed),
+                                            warn_independent_sampling=False)
 
 
 class Search:
@@ -77,7 +82,7 @@ class Search:
 
     def __init__(self, settings: SearchSettings, progress: bool = True):
         self.s, self.progress, self.executor = settings, progress, None
-        self.out = Path(settings.out_dir)
+        self.out = Path(settings.out_dir).resolve()  # trials remember absolute run directories
         self.spaces = search_spaces(settings.task, settings.ranges)
         if settings.storage is None:  # the default storage lives in the search directory
             self.out.mkdir(parents=True, exist_ok=True)
@@ -164,10 +169,11 @@ class Search:
                     if o["number"] in by_number:
                         self.tell(study, phase, by_number[o["number"]], o)
                         told += 1
+                drop_checkpoint(job.run_dir)  # every member is told: nothing will resume this population
             steps = sum(len(j.numbers) * (self.s.preset.steps if f not in pending else steps_done(j.run_dir))
                         for f, j in futures.items())
+            bar.set_postfix(trials=f"{done_before + told}/{n_total}", best=_best_text(study), refresh=False)
             bar.update(max(steps - bar.n, 0))
-            bar.set_postfix(trials=f"{done_before + told}/{n_total}", best=_best_text(study))
         bar.close()
 
     def tell(self, study: optuna.Study, phase: int, trial: optuna.Trial, outcome: dict) -> None:

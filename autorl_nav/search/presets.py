@@ -28,32 +28,33 @@ class SearchPreset:
     buffer_size: int  # replay transitions per agent
     eval_every: int  # env steps between evaluations (the learning curve)
     eval_episodes: int  # held-out episodes of each evaluation (the objective is the last one)
+    eval_max_steps: int  # evaluation episode limit [steps]
     reeval_top: int  # best trials of a phase re-evaluated before a winner is named
     reeval_episodes: int  # episodes of that re-evaluation, from seeds no evaluation used
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
         for name in ("phase1_trials", "phase2_trials", "generation", "population", "steps", "n_envs", "buffer_size",
-                     "eval_every", "eval_episodes", "reeval_top", "reeval_episodes"):
+                     "eval_every", "eval_episodes", "eval_max_steps", "reeval_top", "reeval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"SearchPreset.{name} must be >= 1, got {getattr(self, name)!r}")
-        if self.generation < 2:
-            raise ValueError(f"SearchPreset.generation must be >= 2 (CMA-ES needs a population), got {self.generation}")
+        if self.generation < 4:  # below 4, CMA-ES has a single parent and its weights divide by zero
+            raise ValueError(f"SearchPreset.generation must be >= 4 (the CMA-ES population), got {self.generation}")
 
 
 PRESETS = {
     # 2 cores, at most 15 minutes: 2 generations of rewards, 1 of widths (bench/autorl_quick.py measures it)
     "quick": SearchPreset("quick", phase1_trials=8, phase2_trials=4, generation=4, population=4, steps=40_000,
-                          n_envs=8, buffer_size=40_000, eval_every=20_000, eval_episodes=100, reeval_top=2,
-                          reeval_episodes=200),
+                          n_envs=8, buffer_size=40_000, eval_every=20_000, eval_episodes=100, eval_max_steps=500,
+                          reeval_top=2, reeval_episodes=200),
     # one workstation, a few hours: 6 generations of rewards, 3 of widths
     "standard": SearchPreset("standard", phase1_trials=48, phase2_trials=24, generation=8, population=8,
                              steps=400_000, n_envs=8, buffer_size=200_000, eval_every=50_000, eval_episodes=200,
-                             reeval_top=4, reeval_episodes=500),
+                             eval_max_steps=500, reeval_top=4, reeval_episodes=500),
     # the paper's budget, for a cluster: 1000 trials per phase, 100 at a time, 5M steps each
     "paper": SearchPreset("paper", phase1_trials=1000, phase2_trials=1000, generation=100, population=10,
                           steps=5_000_000, n_envs=8, buffer_size=1_000_000, eval_every=250_000, eval_episodes=200,
-                          reeval_top=10, reeval_episodes=1000),
+                          eval_max_steps=500, reeval_top=10, reeval_episodes=1000),
 }
 
 
@@ -83,7 +84,8 @@ def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths
     static, params = reward_overrides(task, reward)
     cfg = make_train_config(task, "default", map=map_, total_steps=preset.steps, n_envs=preset.n_envs,
                             buffer_size=preset.buffer_size, eval_every=preset.eval_every,
-                            eval_episodes=preset.eval_episodes, update_backend=backend,
+                            eval_episodes=preset.eval_episodes, eval_max_steps=preset.eval_max_steps,
+                            update_backend=backend,
                             learning_starts=min(5_000, preset.steps // 4), env_overrides=static,
                             **(width_overrides(widths) if widths else {}))
     return cfg, make_hparams(task, "default", **params)

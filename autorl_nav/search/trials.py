@@ -94,6 +94,13 @@ def run_reeval(job: ReevalJob) -> dict:
                                                                          "shaped_return")}}
 
 
+def drop_checkpoint(run_dir: str | Path) -> None:
+    """Delete a finished population's checkpoint (its replay memory is most of a search's disk); the learning
+    curves, policies and summary stay."""
+    for name in ("checkpoint.json", "checkpoint.npz"):  # the JSON first: without it there is no checkpoint
+        (Path(run_dir) / name).unlink(missing_ok=True)
+
+
 def steps_done(run_dir: str | Path) -> int:
     """Env steps per agent that a population has logged so far (0 before its first chunk)."""
     path = Path(run_dir) / "train.csv"

@@ -1,0 +1,60 @@
+"""The AutoRL search end to end: the quick P2P preset (or another) in train_gdc3_wing on this machine.
+
+Prints one JSON line: wall-clock, trials, trials per hour, the best policy's true objective and the hand-tuned
+trial's, both re-evaluated on the same fresh held-out episodes, with standard errors. Appends it to
+bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>/ (plots, trials.csv).
+Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p] [--workers 1] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from autorl_nav.search.autorl import Search, SearchSettings  # noqa: E402
+from autorl_nav.search.executors import LocalExecutor  # noqa: E402
+from autorl_nav.search.presets import get_preset  # noqa: E402
+
+
+def main() -> None:
+    """Run the search in a fresh directory and print its figures."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="quick")
+    ap.add_argument("--task", default="p2p")
+    ap.add_argument("--map", default="train_gdc3_wing")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    out = ROOT / "bench" / "out" / f"autorl_{args.preset}"
+    shutil.rmtree(out, ignore_errors=True)
+    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset), out_dir=str(out),
+                              seed=args.seed)
+    executor = LocalExecutor(args.workers)
+    try:
+        summary = Search(settings).run(executor)
+    finally:
+        executor.close()
+    n = settings.preset.phase1_trials + settings.preset.phase2_trials
+    w1, w2 = summary["phase1"], summary["phase2"]
+    line = {"preset": args.preset, "task": args.task, "map": args.map, "workers": args.workers, "seed": args.seed,
+            "wall_s": summary["wall_s"], "trials": n, "trials_per_hour": round(3600 * n / summary["wall_s"], 1),
+            "steps_per_trial": settings.preset.steps, "reeval_episodes": w1["reeval_episodes"],
+            "best_true_objective": w2["reeval"]["objective"], "best_true_objective_se": w2["reeval"]["objective_se"],
+            "phase1_winner_true_objective": w1["reeval"]["objective"],
+            "phase1_winner_true_objective_se": w1["reeval"]["objective_se"],
+            "hand_tuned_true_objective": w1["seeded_reeval"]["objective"],
+            "hand_tuned_true_objective_se": w1["seeded_reeval"]["objective_se"],
+            "phase1_winner": w1["number"], "phase2_winner": w2["number"]}
+    print(json.dumps(line))
+    with (ROOT / "bench" / "out" / f"autorl_{args.preset}.jsonl").open("a") as f:
+        f.write(json.dumps(line) + "\n")
+
+
+if __name__ == "__main__":
+    main()

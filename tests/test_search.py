@@ -1,0 +1,267 @@
+"""The AutoRL search: spaces and their seeded trial, reproducibility, kill-and-resume, bad input, storages and
+executors. Every search here is the tiny one of tests/search_job.py in an empty room."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+
+from autorl_nav.cli import main
+from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
+from autorl_nav.search.autorl import Search
+from autorl_nav.search.executors import LocalExecutor
+from autorl_nav.search.presets import get_preset, trial_setup
+from autorl_nav.search.spaces import SearchSpaceError, search_spaces, seeded_point
+from autorl_nav.search.storage import StorageError
+from autorl_nav.train.config import PAPER_WIDTHS, make_hparams
+from tests import search_job
+
+ROOT = Path(__file__).resolve().parents[1]
+POSTGRES = os.environ.get("AUTORL_NAV_TEST_POSTGRES")  # a PostgreSQL URL; .ci/run starts a server and sets it
+NEED = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: a missing service fails instead of skipping
+
+
+def _trials(out: Path) -> dict:
+    """{(phase, number): (state, params, value)} of a finished search in out/study.db."""
+    rows = {}
+    for phase in (1, 2):
+        study = optuna.load_study(study_name=f"autorl-phase{phase}", storage=f"sqlite:///{out / 'study.db'}")
+        for t in study.get_trials():
+            rows[(phase, t.number)] = (t.state.name, t.params, t.value)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """(out dir, summary) of one uninterrupted tiny search on the in-process executor."""
+    out = tmp_path_factory.mktemp("reference")
+    ex = LocalExecutor(1)
+    summary = search_job.run(str(out), search_job.room_yaml(str(out)), ex)
+    ex.close()
+    return out, summary
+
+
+# --- spaces ---------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("task", ["p2p", "pf"])
+def test_every_range_holds_the_paper_and_the_hand_tuned_values(task):
+    spaces = search_spaces(task)
+    assert [p.name for p in spaces[1]][: len(reward_terms(task))] == [f"reward.{t}" for t in reward_terms(task)]
+    for p in spaces[1] + spaces[2]:
+        assert p.low <= p.paper <= p.high and p.low <= p.hand <= p.high, p
+
+
+@pytest.mark.parametrize("task", ["p2p", "pf"])
+def test_the_seeded_trials_are_the_hand_tuned_reward_and_the_default_widths(task):
+    spaces = search_spaces(task)
+    preset = get_preset("quick")
+    cfg, hp = trial_setup(task, "train_gdc3_wing", preset, seeded_point(spaces[1]), seeded_point(spaces[2]))
+    assert np.allclose(np.asarray(hp.env.reward), HAND_TUNED[task]["reward"])
+    assert np.allclose(np.asarray(hp.actor_lr), np.asarray(make_hparams(task).actor_lr))
+    assert cfg.env.history == HAND_TUNED[task]["history"]
+    for field, widths in PAPER_WIDTHS[task].items():
+        assert getattr(cfg, field) == widths
+    assert cfg.total_steps == preset.steps and cfg.eval_episodes == preset.eval_episodes
+    assert len(PAPER[task]["reward"]) == len(reward_terms(task))
+
+
+def test_the_ranges_table_in_the_docs_matches_the_code():
+    text = (ROOT / "docs" / "search.md").read_text()
+    for task in ("p2p", "pf"):
+        section = text.split(f"**{task.upper()}**", 1)[1].split("\n\n", 2)[1]
+        rows = [[c.strip() for c in line.strip("|").split("|")] for line in section.splitlines()[2:]]
+        spaces = search_spaces(task)
+        expected = [[str(ph), f"`{p.name}`", f"{p.low:g} … {p.high:g}", f"{p.paper:g}", f"{p.hand:g}"]
+                    for ph in (1, 2) for p in spaces[ph]]
+        assert [r[:5] for r in rows] == expected
+
+
+@pytest.mark.parametrize("ranges, words", [
+    ({"reward.goal": (20.0, 5.0)}, "must be below"),
+    ({"reward.goal": (3.0, 3.0)}, "must be below"),
+    ({"reward.goal": (11.0, 30.0)}, "excludes the hand-tuned value"),
+    ({"history": (1.5, 4)}, "integer"),
+    ({"goal_radius": (-1.0, 1.0)}, "smallest allowed"),
+    ({"reward.nonsense": (0.0, 1.0)}, "unknown search parameter"),
+])
+def test_bad_ranges_are_refused_naming_the_parameter(ranges, words):
+    with pytest.raises(SearchSpaceError, match=words):
+        search_spaces("p2p", ranges)
+
+
+# --- the search -----------------------------------------------------------------------------------------------
+def test_a_search_writes_its_trials_policies_and_figures(reference):
+    out, summary = reference
+    trials = _trials(out)
+    assert sorted(trials) == [(1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1)]
+    assert all(state == "COMPLETE" for state, _, _ in trials.values())
+    assert trials[(1, 0)][1] == pytest.approx(seeded_point(search_spaces("p2p", search_job.RANGES)[1]))  # trial 0: hand-tuned
+    assert trials[(2, 0)][1] == seeded_point(search_spaces("p2p", search_job.RANGES)[2])
+    # phase 2 trains with the phase-1 winner's reward
+    reward = summary["phase1"]["params"]
+    cfg = json.loads((out / "trials/phase2/gen000_pop0/config.json").read_text())
+    assert np.allclose(cfg["hparams"]["env"]["reward"][0], [reward[f"reward.{t}"] for t in reward_terms("p2p")])
+    for name in ("best_policy.npz", "best_policy.json", "trials.csv", "search_progress.png", "search_progress.svg",
+                 "best_learning_curves.png", "summary.json", "best/phase1_policy.npz", "best/phase2_policy.npz"):
+        assert (out / name).exists(), name
+    assert not list((out / "trials").rglob("checkpoint.*"))  # finished populations keep no replay memory
+    assert summary["phase1"]["reeval_episodes"] == search_job.TINY.reeval_episodes
+    assert {"0", str(summary["phase1"]["number"])} <= set(
+        optuna.load_study(study_name="autorl-phase1", storage=f"sqlite:///{out / 'study.db'}").user_attrs["reeval"])
+
+
+def test_same_seed_same_trials_and_objectives(reference, tmp_path):
+    out, _ = reference
+    ex = LocalExecutor(1)
+    search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
+    ex.close()
+    assert _trials(tmp_path) == _trials(out)
+
+
+def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(reference, tmp_path):
+    out, _ = reference
+    proc = subprocess.Popen([sys.executable, "-m", "tests.search_job", str(tmp_path)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    marker = tmp_path / "trials" / "phase1" / "gen001_pop0" / "train.csv"  # generation 1 is training
+    deadline = time.time() + 300
+    while not marker.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    before = {t.number: t for t in optuna.load_study(study_name="autorl-phase1", storage=url).get_trials()}
+    assert [t.state.name for t in before.values()].count("COMPLETE") == 4 and len(before) == 5  # gen 1 running
+    ex = LocalExecutor(1)
+    search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex, resume=True)
+    ex.close()
+    after = _trials(tmp_path)
+    assert sorted(after) == sorted(_trials(out))  # every trial once, none lost, none repeated
+    for n, t in before.items():
+        if t.state.name == "COMPLETE":
+            assert after[(1, n)] == ("COMPLETE", t.params, t.value)
+    assert after == _trials(out)  # and training resumed from checkpoints gives the uninterrupted results
+    assert json.loads((tmp_path / "summary.json").read_text())["phase2"]["number"] in (0, 1)
+
+
+# --- bad input ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("args, words", [
+    (["--map", "no_such_building"], "unknown map name"),
+    (["--range", "reward.goal=30:10"], "must be below"),
+    (["--range", "reward.goal"], "NAME=LOW:HIGH"),
+    (["--storage", "redis://localhost/0"], "unknown scheme"),
+    (["--storage", "sqlite:////no/such/folder/study.db"], "does not exist"),
+    (["--workers", "0"], "--workers must be >= 1"),
+])
+def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, capsys, args, words):
+    out = tmp_path / "search"
+    assert main(["search", "--out", str(out), *args]) == 2
+    assert words in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_an_unreachable_postgres_url_is_a_clear_error(tmp_path):
+    pytest.importorskip("psycopg")
+    s = search_job.settings(str(tmp_path / "s"), "train_gdc3_wing", storage="postgresql://u:secret@127.0.0.1:9/db")
+    with pytest.raises(StorageError, match=r"cannot be reached") as err:
+        Search(s)
+    assert "secret" not in str(err.value)
+
+
+def test_a_study_of_another_search_is_refused(reference, tmp_path, capsys):
+    out, _ = reference
+    url = f"sqlite:///{out / 'study.db'}"
+    with pytest.raises(StorageError, match="already exists"):  # without --resume
+        Search(search_job.settings(str(tmp_path / "a"), str(out / "room.yaml"), storage=url)).run(LocalExecutor(1))
+    with pytest.raises(StorageError, match="another search"):  # another seed, resumed
+        Search(search_job.settings(str(tmp_path / "b"), str(out / "room.yaml"), storage=url, resume=True,
+                                   seed=1)).run(LocalExecutor(1))
+    code = main(["search", "--task", "pf", "--map", str(out / "room.yaml"), "--storage", url, "--resume",
+                 "--out", str(tmp_path / "c")])
+    assert code == 2 and "another search" in capsys.readouterr().err
+    assert not (tmp_path / "c" / "trials").exists()
+
+
+# --- other storages and executors ------------------------------------------------------------------------------
+def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
+    if not POSTGRES:
+        if NEED:
+            pytest.fail("AUTORL_NAV_TEST_POSTGRES is not set but CI requires the PostgreSQL test")
+        pytest.skip("no PostgreSQL server: set AUTORL_NAV_TEST_POSTGRES=postgresql://user:pw@host/db")
+    out, _ = reference
+    study = f"t{uuid.uuid4().hex[:10]}"
+    s = search_job.settings(str(tmp_path), search_job.room_yaml(str(tmp_path)), storage=POSTGRES, study=study)
+    search = Search(s, progress=False)
+    search.executor = LocalExecutor(1)
+    search.run_phase(1, None)  # stop after phase 1, as if killed between the phases
+    Search(search_job.settings(str(tmp_path), s.map, storage=POSTGRES, study=study, resume=True),
+           progress=False).run(LocalExecutor(1))
+    got = {}
+    for phase in (1, 2):
+        for t in optuna.load_study(study_name=f"{study}-phase{phase}", storage=POSTGRES).get_trials():
+            got[(phase, t.number)] = (t.state.name, t.params, t.value)
+    assert got == _trials(out)
+
+
+def test_the_ray_executor_gives_the_local_executors_trials(reference, tmp_path):
+    if not NEED:
+        pytest.importorskip("ray")
+    from autorl_nav.search.executors import RayExecutor
+
+    out, _ = reference
+    ex = RayExecutor("local")
+    try:
+        search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
+    finally:
+        ex.close()
+    assert _trials(tmp_path) == _trials(out)
+
+
+def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path, monkeypatch):
+    from autorl_nav.search import autorl
+
+    real = autorl.run_population
+
+    def flaky(job):
+        if job.phase == 1 and 4 in job.numbers:  # the worker dies
+            raise RuntimeError("worker lost")
+        outcomes = real(job)
+        for o in outcomes:
+            if job.phase == 2 and o["number"] == 1:  # the agent diverged
+                o.update(failed=True, error="diverged (NaN or inf in losses or parameters)")
+        return outcomes
+
+    monkeypatch.setattr(autorl, "run_population", flaky)
+    ex = LocalExecutor(1)
+    summary = search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
+    ex.close()
+    trials = _trials(tmp_path)
+    assert trials[(1, 4)][0] == "FAIL" and trials[(2, 1)][0] == "FAIL"
+    assert all(state == "COMPLETE" for key, (state, _, _) in trials.items() if key not in ((1, 4), (2, 1)))
+    rows = {(r["phase"], r["number"]): r for r in csv.DictReader((tmp_path / "trials.csv").open())}
+    assert "worker lost" in rows[("1", "4")]["error"] and "diverged" in rows[("2", "1")]["error"]
+    assert summary["phase2"]["number"] == 0
+
+
+@pytest.mark.skipif(os.environ.get("AUTORL_NAV_SLOW") != "1", reason="8.5 min on 2 cores; AUTORL_NAV_SLOW=1 runs it")
+def test_the_quick_preset_beats_its_hand_tuned_trial_in_the_training_building(tmp_path):
+    """The budget at which the quick preset improves on the hand-tuned trial: the quick preset itself (8 + 4
+    trials of 40,000 steps, 8.5 min on 2 cores). Measured with seed 0 (bench/autorl_quick.py): the phase-2
+    winner reached 0.19 +- 0.03 held-out success on 200 fresh episodes, the hand-tuned trial 0.00; phase 1 could
+    not tell its trials apart at 40,000 steps (all 0.00 or 0.01)."""
+    from autorl_nav.search.autorl import SearchSettings
+
+    s = SearchSettings(task="p2p", map="train_gdc3_wing", preset=get_preset("quick"), out_dir=str(tmp_path))
+    ex = LocalExecutor(1)
+    summary = Search(s, progress=False).run(ex)
+    ex.close()
+    best, hand = summary["phase2"]["reeval"], summary["phase1"]["seeded_reeval"]
+    assert best["objective"] - 2 * best["objective_se"] > hand["objective"]
