@@ -60,7 +60,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
-    overrides = {k: getattr(args, k) for k in ("steps", "generation") if getattr(args, k) is not None}
+    overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs") if getattr(args, k) is not None}
     if args.trials is not None:
         overrides.update(phase1_trials=args.trials, phase2_trials=args.trials)
     settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, **overrides),
@@ -160,6 +160,10 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--trials", type=int, help="override the preset's trials per phase")
     se.add_argument("--generation", type=int, help="override the preset's trials per generation (CMA-ES popsize)")
     se.add_argument("--steps", type=int, help="override the preset's env steps per trial")
+    se.add_argument("--halving", type=int, metavar="ETA",
+                    help="successive halving: each generation trains all trials briefly, keeps the best 1/ETA, and "
+                         "so on up to the full budget (ETA >= 2; default off)")
+    se.add_argument("--rungs", type=int, help="halving rungs below the full budget (default 2: steps/ETA^2, steps/ETA)")
     se.add_argument("--seed", type=int, default=0, help="seeds the samplers and every trial's training")
     se.add_argument("--backend", choices=("jax", "torch"), default="jax", help="DDPG update backend")
     se.add_argument("--out", help="search directory (default runs/search_<task>_<map>_<time>)")
@@ -179,7 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: parse, run, and turn known input errors into a message and exit code 2."""
     args = build_parser().parse_args(argv)
-    for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes", "workers", "trials", "generation"):
+    for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes", "workers", "trials", "generation", "halving",
+                 "rungs"):
         if getattr(args, name, None) is not None and getattr(args, name) < 1:
             print(f"autorl-nav: error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2

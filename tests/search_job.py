@@ -1,6 +1,7 @@
 """A tiny two-phase search in an empty room, shared by the search tests and run as a subprocess by the kill test:
-python -m tests.search_job OUT_DIR [STORAGE_URL|-] [--resume]."""
+python -m tests.search_job OUT_DIR [STORAGE_URL|-] [--resume] [--halving]."""
 
+import dataclasses
 import os
 import sys
 import tempfile
@@ -17,6 +18,8 @@ from autorl_nav.sim.procedural import empty_room  # noqa: E402
 TINY = get_preset("quick", phase1_trials=5, phase2_trials=2, generation=4, population=4, steps=1_200, n_envs=4,
                   buffer_size=2_400, eval_every=400, eval_episodes=8, eval_max_steps=100, reeval_top=1,
                   reeval_episodes=16)
+# the same with successive halving: every generation trains at 600 steps, keeps the best half, trains those to 1,200
+TINY_HALVING = dataclasses.replace(TINY, halving=2, rungs=1)
 # narrow width ranges keep phase 2's compiles small
 RANGES = {f"{f}.{i}": (4, 24) for f, n in (("actor_widths", 3), ("critic_embed", 2), ("critic_joint", 2))
           for i in range(n)}
@@ -29,18 +32,19 @@ def room_yaml(folder: str) -> str:
 
 
 def settings(out: str, map_yaml: str, storage: str | None = None, resume: bool = False, **kw) -> SearchSettings:
-    """The tiny search's settings."""
-    return SearchSettings(task="p2p", map=map_yaml, preset=TINY, out_dir=out, storage=storage, ranges=RANGES,
-                          resume=resume, seed=kw.pop("seed", 0), **kw)
+    """The tiny search's settings (preset=TINY_HALVING for the halving one)."""
+    return SearchSettings(task="p2p", map=map_yaml, preset=kw.pop("preset", TINY), out_dir=out, storage=storage,
+                          ranges=RANGES, resume=resume, seed=kw.pop("seed", 0), **kw)
 
 
-def run(out: str, map_yaml: str, executor, storage: str | None = None, resume: bool = False) -> dict:
+def run(out: str, map_yaml: str, executor, storage: str | None = None, resume: bool = False, **kw) -> dict:
     """Run the tiny search to the end on executor; its summary."""
-    return Search(settings(out, map_yaml, storage, resume), progress=False).run(executor)
+    return Search(settings(out, map_yaml, storage, resume, **kw), progress=False).run(executor)
 
 
 if __name__ == "__main__":
     from autorl_nav.search.executors import LocalExecutor
 
     out, storage = sys.argv[1], (sys.argv[2] if len(sys.argv) > 2 and sys.argv[2] != "-" else None)
-    run(out, room_yaml(out), LocalExecutor(1), storage, "--resume" in sys.argv)
+    preset = TINY_HALVING if "--halving" in sys.argv else TINY
+    run(out, room_yaml(out), LocalExecutor(1), storage, "--resume" in sys.argv, preset=preset)

@@ -31,23 +31,36 @@ NEED = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: a missing ser
 
 
 def _trials(out: Path) -> dict:
-    """{(phase, number): (state, params, value)} of a finished search in out/study.db."""
+    """{(phase, number): (state, params, value, intermediate values)} of a search in out/study.db."""
     rows = {}
     for phase in (1, 2):
         study = optuna.load_study(study_name=f"autorl-phase{phase}", storage=f"sqlite:///{out / 'study.db'}")
         for t in study.get_trials():
-            rows[(phase, t.number)] = (t.state.name, t.params, t.value)
+            rows[(phase, t.number)] = (t.state.name, t.params, t.value, t.intermediate_values)
     return rows
+
+
+def _search(out: Path, **kw) -> dict:
+    """Run the tiny search in out on the in-process executor; its summary."""
+    ex = LocalExecutor(1)
+    try:
+        return search_job.run(str(out), search_job.room_yaml(str(out)), ex, **kw)
+    finally:
+        ex.close()
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """(out dir, summary) of one uninterrupted tiny search on the in-process executor."""
+    """(out dir, summary) of one uninterrupted tiny search."""
     out = tmp_path_factory.mktemp("reference")
-    ex = LocalExecutor(1)
-    summary = search_job.run(str(out), search_job.room_yaml(str(out)), ex)
-    ex.close()
-    return out, summary
+    return out, _search(out)
+
+
+@pytest.fixture(scope="module")
+def halving_reference(tmp_path_factory):
+    """(out dir, summary) of one uninterrupted tiny search with successive halving."""
+    out = tmp_path_factory.mktemp("halving")
+    return out, _search(out, preset=search_job.TINY_HALVING)
 
 
 # --- spaces ---------------------------------------------------------------------------------------------------
@@ -102,7 +115,7 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
     out, summary = reference
     trials = _trials(out)
     assert sorted(trials) == [(1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1)]
-    assert all(state == "COMPLETE" for state, _, _ in trials.values())
+    assert all(state == "COMPLETE" for state, *_ in trials.values())
     assert trials[(1, 0)][1] == pytest.approx(seeded_point(search_spaces("p2p", search_job.RANGES)[1]))  # trial 0: hand-tuned
     assert trials[(2, 0)][1] == seeded_point(search_spaces("p2p", search_job.RANGES)[2])
     # phase 2 trains with the phase-1 winner's reward
@@ -126,11 +139,13 @@ def test_same_seed_same_trials_and_objectives(reference, tmp_path):
     assert _trials(tmp_path) == _trials(out)
 
 
-def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(reference, tmp_path):
-    out, _ = reference
-    proc = subprocess.Popen([sys.executable, "-m", "tests.search_job", str(tmp_path)], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    marker = tmp_path / "trials" / "phase1" / "gen001_pop0" / "train.csv"  # generation 1 is training
+@pytest.mark.parametrize("halving", [False, True])
+def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(request, tmp_path, halving):
+    out, _ = request.getfixturevalue("halving_reference" if halving else "reference")
+    cmd = [sys.executable, "-m", "tests.search_job", str(tmp_path)] + (["-", "--halving"] if halving else [])
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # kill while generation 1 trains; with halving, while generation 0's survivors train at the full budget
+    marker = tmp_path / "trials" / "phase1" / ("gen000_rung1_pop0" if halving else "gen001_pop0") / "train.csv"
     deadline = time.time() + 300
     while not marker.exists() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.2)
@@ -139,17 +154,38 @@ def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_tr
     proc.wait()
     url = f"sqlite:///{tmp_path / 'study.db'}"
     before = {t.number: t for t in optuna.load_study(study_name="autorl-phase1", storage=url).get_trials()}
-    assert [t.state.name for t in before.values()].count("COMPLETE") == 4 and len(before) == 5  # gen 1 running
-    ex = LocalExecutor(1)
-    search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex, resume=True)
-    ex.close()
+    assert "RUNNING" in [t.state.name for t in before.values()]
+    preset = search_job.TINY_HALVING if halving else search_job.TINY
+    search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), LocalExecutor(1), resume=True, preset=preset)
     after = _trials(tmp_path)
     assert sorted(after) == sorted(_trials(out))  # every trial once, none lost, none repeated
     for n, t in before.items():
-        if t.state.name == "COMPLETE":
-            assert after[(1, n)] == ("COMPLETE", t.params, t.value)
+        if t.state.name != "RUNNING":
+            assert after[(1, n)] == (t.state.name, t.params, t.value, t.intermediate_values)
     assert after == _trials(out)  # and training resumed from checkpoints gives the uninterrupted results
     assert json.loads((tmp_path / "summary.json").read_text())["phase2"]["number"] in (0, 1)
+
+
+def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(reference, halving_reference):
+    full, _ = reference
+    out, summary = halving_reference
+    plain, halved = _trials(full), _trials(out)
+    gen0 = [halved[(1, n)] for n in range(4)]
+    assert [state for state, *_ in gen0].count("PRUNED") == 2 and [state for state, *_ in gen0].count("COMPLETE") == 2
+    for n in range(4):  # the same first generation is asked; survivors train exactly as without halving
+        assert halved[(1, n)][1] == plain[(1, n)][1]
+        if halved[(1, n)][0] == "COMPLETE":
+            assert halved[(1, n)][2] == plain[(1, n)][2]
+    rows = {(r["phase"], r["number"]): r for r in csv.DictReader((out / "trials.csv").open())}
+    rung0 = search_job.TINY_HALVING.rung_steps[0]
+    for (phase, n), (state, _, _, reported) in halved.items():
+        if state == "PRUNED":
+            assert reported == {rung0: pytest.approx(float(rows[(str(phase), str(n))]["objective" if phase == 1
+                                                                                     else "shaped_return"]))}
+    # steps: phase 1 = 4 trials at 600 + 2 at 1,200, then 1 trial at 600 + 1,200; phase 2 = 2 at 600 + 1 at 1,200
+    assert search_job.TINY_HALVING.rung_steps == (600, 1200)
+    assert summary["env_steps_trained"] == (4 * 600 + 2 * 1200) + (600 + 1200) + (2 * 600 + 1200)
+    assert summary["env_steps_without_halving"] == 7 * 1200
 
 
 # --- bad input ------------------------------------------------------------------------------------------------
@@ -207,8 +243,18 @@ def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
     got = {}
     for phase in (1, 2):
         for t in optuna.load_study(study_name=f"{study}-phase{phase}", storage=POSTGRES).get_trials():
-            got[(phase, t.number)] = (t.state.name, t.params, t.value)
+            got[(phase, t.number)] = (t.state.name, t.params, t.value, t.intermediate_values)
     assert got == _trials(out)
+
+
+def test_two_worker_processes_give_the_in_process_trials(reference, tmp_path):
+    out, _ = reference
+    ex = LocalExecutor(2)
+    try:
+        search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
+    finally:
+        ex.close()
+    assert _trials(tmp_path) == _trials(out)
 
 
 def test_the_ray_executor_gives_the_local_executors_trials(reference, tmp_path):
@@ -245,7 +291,7 @@ def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path,
     ex.close()
     trials = _trials(tmp_path)
     assert trials[(1, 4)][0] == "FAIL" and trials[(2, 1)][0] == "FAIL"
-    assert all(state == "COMPLETE" for key, (state, _, _) in trials.items() if key not in ((1, 4), (2, 1)))
+    assert all(state == "COMPLETE" for key, (state, *_) in trials.items() if key not in ((1, 4), (2, 1)))
     rows = {(r["phase"], r["number"]): r for r in csv.DictReader((tmp_path / "trials.csv").open())}
     assert "worker lost" in rows[("1", "4")]["error"] and "diverged" in rows[("2", "1")]["error"]
     assert summary["phase2"]["number"] == 0

@@ -85,7 +85,8 @@ def _num(text: str) -> float:
 
 def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> list[Path]:
     """The paper's Fig. 4: each phase's objective against trial number (completed trials as dots with their
-    standard error, failed ones as crosses at the bottom, the best so far as a step line). Writes out.png/.svg."""
+    standard error, pruned ones as grey triangles, failed ones as crosses at the bottom, the best so far as a step
+    line). Writes out.png/.svg."""
     import csv
 
     rows = list(csv.DictReader(Path(trials_csv).open()))
@@ -102,6 +103,11 @@ def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> li
             ax.step(x, np.maximum.accumulate(y), where="post", color="tab:orange", lw=2, label="best so far")
             seeded = [int(r["number"]) for r in done if r["seeded"]]
             ax.plot(seeded, [y[list(x).index(n)] for n in seeded], "s", color="tab:green", ms=8, label="hand-tuned")
+        pruned = [r for r in mine if r["state"] == "PRUNED"]
+        if pruned:
+            key = "objective" if phase_labels[phase].startswith("true") else "shaped_return"
+            ax.plot([int(r["number"]) for r in pruned], [_num(r[key]) for r in pruned], "v", color="tab:gray",
+                    ms=5, label="pruned (its rung's value)")
         failed = [int(r["number"]) for r in mine if r["state"] == "FAIL"]
         if failed:
             ax.plot(failed, [np.nanmin(y) if len(y) else 0] * len(failed), "x", color="tab:red", label="failed")

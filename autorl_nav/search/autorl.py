@@ -26,7 +26,7 @@ from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint,
 from autorl_nav.train.config import stack_hparams
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
-FINISHED = (TrialState.COMPLETE, TrialState.FAIL)
+FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,7 @@ def _sampler(settings: SearchSettings, phase: int, generation: int, study: optun
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, popsize=settings.preset.generation,
                                             n_startup_trials=settings.preset.generation, with_margin=True,
+                                            consider_pruned_trials=True,
                                             independent_sampler=optuna.samplers.RandomSampler(seed=seed),
                                             warn_independent_sampling=False)
 
@@ -98,11 +99,10 @@ class Search:
                                       "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
                                       "phase2_objective": s.phase2_objective, "backend": s.backend}))
 
-    def setup(self, phase: int, params: dict, reward: dict | None):
-        """(TrainConfig, Hparams) of a trial of this phase."""
-        if phase == 1:
-            return trial_setup(self.s.task, self.s.map, self.s.preset, params, None, self.s.backend)
-        return trial_setup(self.s.task, self.s.map, self.s.preset, reward, params, self.s.backend)
+    def setup(self, phase: int, params: dict, reward: dict | None, steps: int | None = None):
+        """(TrainConfig, Hparams) of a trial of this phase, trained for `steps` (default: the preset's)."""
+        reward_values, widths = (params, None) if phase == 1 else (reward, params)
+        return trial_setup(self.s.task, self.s.map, self.s.preset, reward_values, widths, self.s.backend, steps)
 
     # --- one generation -------------------------------------------------------------------------
     def ask_generation(self, study: optuna.Study, phase: int, generation: int, n: int) -> list[optuna.Trial]:
@@ -114,26 +114,30 @@ class Search:
             t.set_user_attr("generation", generation)
         return trials
 
-    def job(self, phase: int, members: list[tuple[int, dict]], run_dir: Path, reward: dict | None) -> PopulationJob:
-        """One population job of trials (number, params) that share a static shape."""
-        setups = [self.setup(phase, params, reward) for _, params in members]
+    def job(self, phase: int, members: list[tuple[int, dict]], run_dir: Path, reward: dict | None,
+            rung: int) -> PopulationJob:
+        """One population job of trials (number, params) that share a static shape, trained to the rung's steps."""
+        setups = [self.setup(phase, params, reward, self.s.preset.rung_steps[rung]) for _, params in members]
         hp = hparams_to_numpy(stack_hparams([hp for _, hp in setups]))
         return PopulationJob(setups[0][0], hp, tuple(n for n, _ in members), self.s.seed, phase, str(run_dir))
 
-    def plan(self, phase: int, generation: int, trials: list[optuna.Trial], reward: dict | None) -> list[PopulationJob]:
-        """A new generation as populations: trials grouped by static shape, at most preset.population per job;
-        each trial remembers its population's run directory (a resume rebuilds the same jobs from it)."""
+    def plan(self, phase: int, generation: int, trials: list[optuna.Trial], reward: dict | None,
+             rung: int) -> list[PopulationJob]:
+        """Trials of a generation (at a rung) as populations: grouped by static shape, at most preset.population
+        per job; each trial remembers its rung and population directory (a resume rebuilds the same jobs)."""
         groups: dict = {}
         for t in sorted(trials, key=lambda t: t.number):
             groups.setdefault(self.setup(phase, t.params, reward)[0], []).append(t)
+        tag = f"gen{generation:03d}" + (f"_rung{rung}" if len(self.s.preset.rung_steps) > 1 else "")
         jobs = []
         for members in groups.values():
             for j in range(0, len(members), self.s.preset.population):
                 part = members[j:j + self.s.preset.population]
-                run_dir = self.out / "trials" / f"phase{phase}" / f"gen{generation:03d}_pop{len(jobs)}"
+                run_dir = self.out / "trials" / f"phase{phase}" / f"{tag}_pop{len(jobs)}"
                 for t in part:
                     t.set_user_attr("run_dir", str(run_dir))
-                jobs.append(self.job(phase, [(t.number, t.params) for t in part], run_dir, reward))
+                    t.set_user_attr("rung", rung)
+                jobs.append(self.job(phase, [(t.number, t.params) for t in part], run_dir, reward, rung))
         return jobs
 
     def replan(self, study: optuna.Study, phase: int, running: list, reward: dict | None) -> list[PopulationJob]:
@@ -142,46 +146,93 @@ class Search:
         everyone = study.get_trials(deepcopy=False)
         jobs = []
         for run_dir in sorted({t.user_attrs["run_dir"] for t in running}):
-            members = sorted((t.number, t.params) for t in everyone if t.user_attrs.get("run_dir") == run_dir)
-            jobs.append(self.job(phase, members, Path(run_dir), reward))
+            members = [t for t in everyone if t.user_attrs.get("run_dir") == run_dir]
+            jobs.append(self.job(phase, sorted((t.number, t.params) for t in members), Path(run_dir), reward,
+                                 int(members[0].user_attrs.get("rung", 0))))
         return jobs
 
-    def run_generation(self, study: optuna.Study, phase: int, generation: int, jobs: list[PopulationJob],
-                       trials: list[optuna.Trial], n_total: int) -> None:
-        """Train the generation's populations, tell each of `trials` as its population finishes."""
-        by_number = {t.number: t for t in trials}
+    def run_jobs(self, study: optuna.Study, phase: int, label: str, jobs: list[PopulationJob], steps: int,
+                 tell: list[optuna.Trial], n_total: int) -> dict[int, dict]:
+        """Train the populations; tell each trial of `tell` as its population finishes; {number: outcome}."""
+        by_number = {t.number: t for t in tell}
         futures = {self.executor.submit(run_population, job): job for job in jobs}
-        total = sum(len(j.numbers) for j in jobs) * self.s.preset.steps
+        total = sum(len(j.numbers) for j in jobs) * steps
         done_before = len(study.get_trials(deepcopy=False, states=FINISHED))
-        bar = tqdm(total=total, unit="step", unit_scale=True, disable=not self.progress, smoothing=0.05,
-                   desc=f"phase {phase} generation {generation}")
-        pending, told = set(futures), 0
+        bar = tqdm(total=total, unit="step", unit_scale=True, disable=not self.progress, smoothing=0.05, desc=label)
+        pending, told, outcomes = set(futures), 0, {}
         while pending:
             finished, pending = cf.wait(pending, timeout=2.0)
             for fut in finished:
                 job = futures[fut]
                 try:
-                    outcomes = fut.result()
+                    result = fut.result()
                 except Exception as err:  # noqa: BLE001 - a lost worker fails its trials, not the search
-                    outcomes = [{"number": n, "failed": True, "error": f"{type(err).__name__}: {err}"}
-                                for n in job.numbers]
-                for o in outcomes:
+                    result = [{"number": n, "failed": True, "error": f"{type(err).__name__}: {err}"}
+                              for n in job.numbers]
+                for o in result:
+                    outcomes[o["number"]] = o
                     if o["number"] in by_number:
                         self.tell(study, phase, by_number[o["number"]], o)
                         told += 1
-                drop_checkpoint(job.run_dir)  # every member is told: nothing will resume this population
-            steps = sum(len(j.numbers) * (self.s.preset.steps if f not in pending else steps_done(j.run_dir))
-                        for f, j in futures.items())
+                if tell:
+                    drop_checkpoint(job.run_dir)  # every member is told: nothing will resume this population
+            steps_now = sum(len(j.numbers) * (steps if f not in pending else steps_done(j.run_dir))
+                            for f, j in futures.items())
             bar.set_postfix(trials=f"{done_before + told}/{n_total}", best=_best_text(study), refresh=False)
-            bar.update(max(steps - bar.n, 0))
+            bar.update(max(steps_now - bar.n, 0))
         bar.close()
+        return outcomes
 
-    def tell(self, study: optuna.Study, phase: int, trial: optuna.Trial, outcome: dict) -> None:
-        """Store a trial's outcome (parameters are already stored) and finish it."""
+    def run_generation(self, study: optuna.Study, phase: int, generation: int, trials: list[optuna.Trial],
+                       jobs: list[PopulationJob], reward: dict | None, n_total: int) -> None:
+        """Train a generation from the rung of `jobs` on: with successive halving, every rung but the last keeps
+        the best 1/eta of the trials (by the phase's score) and prunes the rest; the last rung tells everyone."""
+        rungs = self.s.preset.rung_steps
+        rung = int(trials[0].user_attrs.get("rung", 0)) if trials else 0
+        alive = trials
+        while True:
+            last = rung == len(rungs) - 1
+            label = f"phase {phase} generation {generation}" + (f" rung {rung}" if len(rungs) > 1 else "")
+            outcomes = self.run_jobs(study, phase, label, jobs, rungs[rung], alive if last else [], n_total)
+            if last:
+                return
+            alive = self.prune(study, phase, alive, outcomes, rungs[rung])
+            for job in jobs:
+                drop_checkpoint(job.run_dir)
+            rung += 1
+            jobs = self.plan(phase, generation, alive, reward, rung)
+
+    def prune(self, study: optuna.Study, phase: int, alive: list[optuna.Trial], outcomes: dict,
+              steps: int) -> list[optuna.Trial]:
+        """Successive halving at one rung: fail the failed, keep the best ceil(n / eta), prune the others (their
+        rung score is their reported value, which CMA-ES counts). The survivors, in trial order."""
+        ok = []
+        for t in alive:
+            o = outcomes[t.number]
+            if o.get("failed"):
+                self.tell(study, phase, t, o)
+            else:
+                ok.append(t)
+        ranked = sorted(ok, key=lambda t: (-_score(self.s, phase, outcomes[t.number]), t.number))
+        keep = ranked[:max(1, -(-len(alive) // self.s.preset.halving))]
+        for t in ranked[len(keep):]:
+            o = outcomes[t.number]
+            self.store(t, o)
+            t.set_user_attr("pruned_at_steps", steps)
+            t.report(_score(self.s, phase, o), steps)
+            study.tell(t, state=TrialState.PRUNED)
+        return sorted(keep, key=lambda t: t.number)
+
+    def store(self, trial: optuna.Trial, outcome: dict) -> None:
+        """A trial's outcome as user attributes (parameters are already stored)."""
         for key in ("objective", "objective_se", "success", "collision", "shaped_return", "eval_steps", "curve",
                     "policy", "run_dir", "agent", "wall_s", "error"):
             if key in outcome and outcome[key] is not None:
                 trial.set_user_attr(key, outcome[key])
+
+    def tell(self, study: optuna.Study, phase: int, trial: optuna.Trial, outcome: dict) -> None:
+        """Store a trial's outcome and finish it: COMPLETE with the phase's score, or FAIL."""
+        self.store(trial, outcome)
         if outcome.get("failed"):
             study.tell(trial, state=TrialState.FAIL)
         else:
@@ -200,8 +251,7 @@ class Search:
             finished = len(study.get_trials(deepcopy=False, states=FINISHED))
             if running:  # a generation interrupted by a kill: train the same trials again, from their checkpoints
                 generation = int(running[0].user_attrs["generation"])
-                unplanned = [t for t in running if "run_dir" not in t.user_attrs]
-                for t in unplanned:  # killed while the generation was being asked
+                for t in [t for t in running if "run_dir" not in t.user_attrs]:  # killed while being asked
                     study.tell(optuna.Trial(study, t._trial_id), state=TrialState.FAIL)
                 running = [t for t in running if "run_dir" in t.user_attrs]
                 trials = [optuna.Trial(study, t._trial_id) for t in running]
@@ -210,11 +260,11 @@ class Search:
                 generation = 1 + max((int(t.user_attrs.get("generation", -1))
                                       for t in study.get_trials(deepcopy=False)), default=-1)
                 trials = self.ask_generation(study, phase, generation, min(self.s.preset.generation, n_total - finished))
-                jobs = self.plan(phase, generation, trials, reward)
+                jobs = self.plan(phase, generation, trials, reward, 0)
             else:
                 break
             if jobs:
-                self.run_generation(study, phase, generation, jobs, trials, n_total)
+                self.run_generation(study, phase, generation, trials, jobs, reward, n_total)
                 self.export_best(study, phase)
                 self.write_outputs()
         return self.name_winner(study, phase, reward)
@@ -278,6 +328,13 @@ class Search:
         plot_search(self.out / "trials.csv", self.out / "search_progress", labels)
         plot_best_curves(self.out / "best_curves.json", self.out / "best_learning_curves")
 
+    def steps_trained(self, phase: int) -> int:
+        """Env steps the phase's finished trials trained, every rung they reached counted."""
+        study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
+        rungs = self.s.preset.rung_steps
+        return sum(sum(rungs[:int(t.user_attrs.get("rung", 0)) + 1])
+                   for t in study.get_trials(deepcopy=False, states=FINISHED))
+
     def run(self, executor) -> dict:
         """Both phases with jobs on `executor`; returns and writes summary.json."""
         self.executor = executor
@@ -287,7 +344,11 @@ class Search:
         (self.out / "best_policy_trial.json").write_text(json.dumps(
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
         self.write_outputs()
+        trained = {p: self.steps_trained(p) for p in (1, 2)}
         summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name,
+                   "env_steps_trained": sum(trained.values()),
+                   "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
+                   * self.s.preset.steps,
                    "storage": masked(self.s.storage_url), "wall_s": round(time.perf_counter() - self.t0, 1),
                    "phase1": w1, "phase2": w2, "best_policy": str(self.out / "best_policy.npz"),
                    "trials_table": str(self.out / "trials.csv"),

@@ -31,6 +31,8 @@ class SearchPreset:
     eval_max_steps: int  # evaluation episode limit [steps]
     reeval_top: int  # best trials of a phase re-evaluated before a winner is named
     reeval_episodes: int  # episodes of that re-evaluation, from seeds no evaluation used
+    halving: int = 1  # successive halving: eta >= 2 keeps the best 1/eta of a generation at each rung (1: off)
+    rungs: int = 2  # rungs below the full budget when halving (trained for steps / eta**rungs, ..., steps / eta)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
@@ -38,8 +40,18 @@ class SearchPreset:
                      "eval_every", "eval_episodes", "eval_max_steps", "reeval_top", "reeval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"SearchPreset.{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.halving < 1 or self.rungs < 1:
+            raise ValueError(f"SearchPreset.halving and .rungs must be >= 1, got {self.halving}, {self.rungs}")
         if self.generation < 4:  # below 4, CMA-ES has a single parent and its weights divide by zero
             raise ValueError(f"SearchPreset.generation must be >= 4 (the CMA-ES population), got {self.generation}")
+
+
+    @property
+    def rung_steps(self) -> tuple[int, ...]:
+        """Env steps per trial at each rung, the full budget last ((steps,) without halving)."""
+        if self.halving < 2:
+            return (self.steps,)
+        return tuple(max(self.n_envs, self.steps // self.halving ** (self.rungs - r)) for r in range(self.rungs + 1))
 
 
 PRESETS = {
@@ -79,10 +91,12 @@ def width_overrides(values: dict) -> dict:
 
 
 def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: dict | None = None,
-                backend: str = "jax") -> tuple[TrainConfig, Hparams]:
-    """(TrainConfig, Hparams) of one trial: phase-1 values `reward`, phase-2 values `widths` (None: the defaults)."""
+                backend: str = "jax", steps: int | None = None) -> tuple[TrainConfig, Hparams]:
+    """(TrainConfig, Hparams) of one trial: phase-1 values `reward`, phase-2 values `widths` (None: the defaults),
+    trained for `steps` (None: the preset's). Only total_steps depends on `steps`, so a shorter run is exactly the
+    start of the full one."""
     static, params = reward_overrides(task, reward)
-    cfg = make_train_config(task, "default", map=map_, total_steps=preset.steps, n_envs=preset.n_envs,
+    cfg = make_train_config(task, "default", map=map_, total_steps=steps or preset.steps, n_envs=preset.n_envs,
                             buffer_size=preset.buffer_size, eval_every=preset.eval_every,
                             eval_episodes=preset.eval_episodes, eval_max_steps=preset.eval_max_steps,
                             update_backend=backend,
