@@ -3,6 +3,7 @@
 Prints one JSON line per method: held-out success against wall-clock time and env steps, the time to the
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
 bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
+                                       [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide]
 """
 
 from __future__ import annotations
@@ -37,12 +38,21 @@ def first_time(points: list[tuple[float, int, float]], target: float):
     return next(((w, s) for w, s, v in points if v >= target), None)
 
 
-def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax") -> list[dict]:
+def parse_widths(text: str | None) -> dict:
+    """'A0,A1,A2/E0,E1/J0,J1' -> TrainConfig width fields ({} for None: the paper's)."""
+    if not text:
+        return {}
+    actor, embed, joint = (tuple(int(w) for w in part.split(",") if w) for part in text.split("/"))
+    return {"actor_widths": actor, "critic_embed": embed, "critic_joint": joint}
+
+
+def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
+             widths: dict | None = None) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program) under a wall-clock budget; one result per preset, whose points are
     (wall_s, env steps per agent, mean success over its seeds). Wall-clock is that of the whole population."""
     cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
-                              update_backend=backend) for p in presets}
+                              update_backend=backend, **(widths or {})) for p in presets}
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
     cfg = cfgs.pop()
@@ -53,7 +63,8 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
-    suffix = "" if backend == "jax" else f"-{backend}"
+    suffix = ("" if backend == "jax" else f"-{backend}") + ("-" + "-".join(
+        "x".join(map(str, widths[k])) for k in ("actor_widths", "critic_embed", "critic_joint")) if widths else "")
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -83,7 +94,7 @@ def sb3_success(model, cfg, params, world, scenarios, steps: int) -> float:
     return float(success.mean())
 
 
-def run_sb3(minutes: float, eval_every: int) -> dict:
+def run_sb3(minutes: float, eval_every: int, widths: dict | None = None) -> dict:
     """SB3 DDPG with the same networks, batch, update ratio and exploration, under the same wall-clock budget."""
     import gymnasium as gym
     import torch
@@ -93,7 +104,7 @@ def run_sb3(minutes: float, eval_every: int) -> dict:
     import autorl_nav  # noqa: F401
 
     torch.set_num_threads(2)
-    cfg = make_train_config("p2p", map=MAP, eval_episodes=100)
+    cfg = make_train_config("p2p", map=MAP, eval_episodes=100, **(widths or {}))
     hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
     params = hp.env
     world, eval_world = worlds(cfg)
@@ -149,17 +160,20 @@ def main() -> None:
     p.add_argument("--presets", default="default,paper")
     p.add_argument("--no-sb3", action="store_true")
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
+    p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
+    p.add_argument("--tag", default="", help="suffix of the figure's file name")
     args = p.parse_args()
-    results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend)
+    widths = parse_widths(args.widths)
+    results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths)
     if not args.no_sb3:
-        results.append(run_sb3(args.minutes, args.eval_every))
+        results.append(run_sb3(args.minutes, args.eval_every, widths))
     for r in results:
         hit = first_time(r["points"], TARGET)
         print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,
                           "final_success": r["points"][-1][2], "final_env_steps": r["points"][-1][1],
                           "time_to_0.54_s": hit[0] if hit else None, "steps_to_0.54": hit[1] if hit else None,
                           **{k: v for k, v in r.items() if k not in ("method", "seeds")}}))
-    plot(results, ROOT / "bench" / "out" / f"time_to_success_{args.minutes:g}min.png")
+    plot(results, ROOT / "bench" / "out" / f"time_to_success_{args.minutes:g}min{args.tag}.png")
 
 
 if __name__ == "__main__":

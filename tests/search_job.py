@@ -1,5 +1,5 @@
 """A tiny two-phase search in an empty room, shared by the search tests and run as a subprocess by the kill test:
-python -m tests.search_job OUT_DIR [STORAGE_URL|-] [--resume] [--halving]."""
+python -m tests.search_job OUT_DIR [STORAGE_URL|-] [--resume] [--halving] [--ray]."""
 
 import dataclasses
 import os
@@ -47,4 +47,13 @@ if __name__ == "__main__":
 
     out, storage = sys.argv[1], (sys.argv[2] if len(sys.argv) > 2 and sys.argv[2] != "-" else None)
     preset = TINY_HALVING if "--halving" in sys.argv else TINY
-    run(out, room_yaml(out), LocalExecutor(1), storage, "--resume" in sys.argv, preset=preset)
+    if "--ray" in sys.argv:  # in a process of its own: Ray's threads stay out of the test process
+        from autorl_nav.search.executors import RayExecutor
+
+        executor = RayExecutor("local")
+    else:
+        executor = LocalExecutor(1)
+    try:
+        run(out, room_yaml(out), executor, storage, "--resume" in sys.argv, preset=preset)
+    finally:
+        executor.close()

@@ -2,6 +2,7 @@
 executors. Every search here is the tiny one of tests/search_job.py in an empty room."""
 
 import csv
+import importlib.util
 import json
 import os
 import signal
@@ -40,9 +41,9 @@ def _trials(out: Path) -> dict:
     return rows
 
 
-def _search(out: Path, **kw) -> dict:
-    """Run the tiny search in out on the in-process executor; its summary."""
-    ex = LocalExecutor(1)
+def _search(out: Path, executor=None, **kw) -> dict:
+    """Run the tiny search in out (default: on the in-process executor); its summary."""
+    ex = executor or LocalExecutor(1)
     try:
         return search_job.run(str(out), search_job.room_yaml(str(out)), ex, **kw)
     finally:
@@ -133,9 +134,7 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
 
 def test_same_seed_same_trials_and_objectives(reference, tmp_path):
     out, _ = reference
-    ex = LocalExecutor(1)
-    search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
-    ex.close()
+    _search(tmp_path)
     assert _trials(tmp_path) == _trials(out)
 
 
@@ -156,7 +155,7 @@ def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_tr
     before = {t.number: t for t in optuna.load_study(study_name="autorl-phase1", storage=url).get_trials()}
     assert "RUNNING" in [t.state.name for t in before.values()]
     preset = search_job.TINY_HALVING if halving else search_job.TINY
-    search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), LocalExecutor(1), resume=True, preset=preset)
+    _search(tmp_path, resume=True, preset=preset)
     after = _trials(tmp_path)
     assert sorted(after) == sorted(_trials(out))  # every trial once, none lost, none repeated
     for n, t in before.items():
@@ -249,25 +248,17 @@ def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
 
 def test_two_worker_processes_give_the_in_process_trials(reference, tmp_path):
     out, _ = reference
-    ex = LocalExecutor(2)
-    try:
-        search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
-    finally:
-        ex.close()
+    _search(tmp_path, LocalExecutor(2))
     assert _trials(tmp_path) == _trials(out)
 
 
 def test_the_ray_executor_gives_the_local_executors_trials(reference, tmp_path):
-    if not NEED:
-        pytest.importorskip("ray")
-    from autorl_nav.search.executors import RayExecutor
-
+    if not NEED and importlib.util.find_spec("ray") is None:  # never import Ray here: its threads crash pytest
+        pytest.skip("Ray is not installed")
     out, _ = reference
-    ex = RayExecutor("local")
-    try:
-        search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
-    finally:
-        ex.close()
+    done = subprocess.run([sys.executable, "-m", "tests.search_job", str(tmp_path), "-", "--ray"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
     assert _trials(tmp_path) == _trials(out)
 
 
@@ -286,9 +277,7 @@ def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path,
         return outcomes
 
     monkeypatch.setattr(autorl, "run_population", flaky)
-    ex = LocalExecutor(1)
-    summary = search_job.run(str(tmp_path), search_job.room_yaml(str(tmp_path)), ex)
-    ex.close()
+    summary = _search(tmp_path)
     trials = _trials(tmp_path)
     assert trials[(1, 4)][0] == "FAIL" and trials[(2, 1)][0] == "FAIL"
     assert all(state == "COMPLETE" for key, (state, *_) in trials.items() if key not in ((1, 4), (2, 1)))

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
-import os
-import shutil
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, replace
@@ -19,6 +17,7 @@ from optuna.trial import TrialState
 from tqdm import tqdm
 
 from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
+from autorl_nav.search.report import best_trial, copy_policy, export_best, replace_text, write_outputs
 from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc
 from autorl_nav.search.storage import default_url, masked, open_storage, open_study
 from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, run_population, run_reeval,
@@ -65,8 +64,8 @@ def _score(settings: SearchSettings, phase: int, outcome: dict) -> float:
 def _sampler(settings: SearchSettings, phase: int, generation: int, study: optuna.Study) -> optuna.samplers.BaseSampler:
     """CMA-ES with margin (integers and widths); the first generation random (after the seeded trial); its
     initial mean the best trial of that first generation. Seeded per generation, so a resume asks the same."""
-    done = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
-    x0 = max(done, key=lambda t: t.value).params if done else None
+    best = best_trial(study)
+    x0 = best.params if best else None
     seed = settings.seed * 1_000 + phase * 100 + generation
     with warnings.catch_warnings():  # x0 is deprecated from Optuna 4.9 (removed in 6, above our pin), margin experimental
         warnings.simplefilter("ignore", FutureWarning)
@@ -265,8 +264,8 @@ class Search:
                 break
             if jobs:
                 self.run_generation(study, phase, generation, trials, jobs, reward, n_total)
-                self.export_best(study, phase)
-                self.write_outputs()
+                export_best(study, phase, self.out)
+                write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
         return self.name_winner(study, phase, reward)
 
     def name_winner(self, study: optuna.Study, phase: int, reward: dict | None) -> dict:
@@ -297,36 +296,8 @@ class Search:
                   "reeval": stored[str(winner)], "seeded_reeval": stored.get("0"),
                   "reeval_episodes": self.s.preset.reeval_episodes}
         study.set_user_attr("winner", result)
-        self.copy_policy(t.user_attrs["policy"], self.out / "best" / f"phase{phase}_policy")
+        copy_policy(t.user_attrs["policy"], self.out / "best" / f"phase{phase}_policy")
         return result
-
-    # --- outputs --------------------------------------------------------------------------------
-    def copy_policy(self, src: str, dst: Path) -> None:
-        """Copy a saved policy pair (.npz + .json) to dst, each file replaced atomically."""
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        for suffix in (".npz", ".json"):
-            tmp = dst.with_name(f".{dst.name}{suffix}.tmp")
-            shutil.copyfile(Path(src).with_suffix(suffix), tmp)
-            os.replace(tmp, dst.with_suffix(suffix))
-
-    def export_best(self, study: optuna.Study, phase: int) -> None:
-        """After a generation: the phase's best trial so far as best/phase<p>_current and best_policy."""
-        done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        if done:
-            best = max(done, key=lambda t: t.value)
-            self.copy_policy(best.user_attrs["policy"], self.out / "best_policy")
-            (self.out / "best_policy_trial.json").write_text(json.dumps(
-                {"phase": phase, "number": best.number, "value": best.value, "params": best.params}, indent=1))
-
-    def write_outputs(self) -> None:
-        """trials.csv of both phases and the search figures."""
-        from autorl_nav.eval.plots import plot_best_curves, plot_search
-        from autorl_nav.search.report import write_trials_table
-
-        write_trials_table(self.storage, self.s.study, self.out / "trials.csv")
-        labels = {1: "true objective", 2: "true objective" if self.s.phase2_objective == "true" else "shaped return"}
-        plot_search(self.out / "trials.csv", self.out / "search_progress", labels)
-        plot_best_curves(self.out / "best_curves.json", self.out / "best_learning_curves")
 
     def steps_trained(self, phase: int) -> int:
         """Env steps the phase's finished trials trained, every rung they reached counted."""
@@ -340,10 +311,10 @@ class Search:
         self.executor = executor
         w1 = self.run_phase(1, None)
         w2 = self.run_phase(2, w1["params"])
-        self.copy_policy(w2["policy"], self.out / "best_policy")
-        (self.out / "best_policy_trial.json").write_text(json.dumps(
+        copy_policy(w2["policy"], self.out / "best_policy")
+        replace_text(self.out / "best_policy_trial.json", json.dumps(
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
-        self.write_outputs()
+        write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
         trained = {p: self.steps_trained(p) for p in (1, 2)}
         summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name,
                    "env_steps_trained": sum(trained.values()),
@@ -354,14 +325,11 @@ class Search:
                    "trials_table": str(self.out / "trials.csv"),
                    "figures": [str(self.out / f"{n}.png") for n in ("search_progress", "best_learning_curves")],
                    "dashboard": f"optuna-dashboard {masked(self.s.storage_url)}"}
-        (self.out / "summary.json").write_text(json.dumps(summary, indent=1))
+        replace_text(self.out / "summary.json", json.dumps(summary, indent=1))
         return summary
 
 
 def _best_text(study: optuna.Study) -> str:
     """'0.42 (#7)' for the best completed trial so far, '-' before one exists."""
-    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    if not done:
-        return "-"
-    best = max(done, key=lambda t: t.value)
-    return f"{best.value:.3g} (#{best.number})"
+    best = best_trial(study)
+    return f"{best.value:.3g} (#{best.number})" if best else "-"

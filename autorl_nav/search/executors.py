@@ -12,6 +12,11 @@ from typing import Callable
 EXECUTORS = ("local", "ray")
 
 
+def _no_disk_cache() -> None:
+    """In a worker process: compile in memory only (see train.loop.enable_compilation_cache)."""
+    os.environ["AUTORL_NAV_XLA_CACHE"] = "0"
+
+
 class LocalExecutor:
     """workers = 1: jobs run one at a time in a thread of this process; more: one spawned process per worker."""
 
@@ -22,7 +27,8 @@ class LocalExecutor:
         if workers == 1:
             self._pool = cf.ThreadPoolExecutor(max_workers=1)
         else:
-            self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+            self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=_no_disk_cache)
 
     def submit(self, fn: Callable, job) -> cf.Future:
         """Run fn(job) when a worker is free."""
@@ -44,9 +50,10 @@ class RayExecutor:
         self._ray = ray
         if not ray.is_initialized():
             try:
+                env = {"AUTORL_NAV_XLA_CACHE": "0", **({"AUTORL_NAV_CACHE": os.environ["AUTORL_NAV_CACHE"]}
+                                                        if "AUTORL_NAV_CACHE" in os.environ else {})}
                 ray.init(address=None if address in (None, "local") else address, include_dashboard=False,
-                         log_to_driver=False, runtime_env={"env_vars": {"AUTORL_NAV_CACHE": os.environ.get(
-                             "AUTORL_NAV_CACHE", "")}} if os.environ.get("AUTORL_NAV_CACHE") else None)
+                         log_to_driver=False, runtime_env={"env_vars": env})
             except (ConnectionError, RuntimeError, ValueError) as err:
                 raise ValueError(f"--address {address!r}: cannot connect to a Ray cluster: {err}") from None
         self._cpus = cpus_per_job

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import jax
 import numpy as np
 
 from autorl_nav.env.config import reward_terms
@@ -107,5 +108,4 @@ def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths
 
 def hparams_to_numpy(hp: Hparams) -> Hparams:
     """Hparams with NumPy leaves (they pickle to worker processes without JAX device state)."""
-    return Hparams(*(hp.env._replace(**{k: np.asarray(v) for k, v in hp.env._asdict().items()}),
-                     *(np.asarray(v) for v in hp[1:])))
+    return jax.tree.map(np.asarray, hp)

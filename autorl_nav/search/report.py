@@ -1,5 +1,6 @@
-"""The search's result files: trials.csv (every trial of both phases) and best_curves.json (learning curves of
-each phase's best trial), written from the Optuna storage, each replaced atomically."""
+"""The search's result files, written from the Optuna storage, each replaced atomically: trials.csv (every trial
+of both phases), best_curves.json (learning curves of each phase's best trial), the figures, and the current best
+policy."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import csv
 import io
 import json
 import os
+import shutil
 from pathlib import Path
 
 import optuna
@@ -17,11 +19,35 @@ COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "obje
            "policy", "error")
 
 
-def _replace_text(path: Path, text: str) -> None:
+def replace_text(path: Path, text: str) -> None:
     """Write text to path through a temporary file and a rename."""
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def best_trial(study: optuna.Study):
+    """The completed trial with the highest value, or None."""
+    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    return max(done, key=lambda t: t.value) if done else None
+
+
+def copy_policy(src: str, dst: Path) -> None:
+    """Copy a saved policy pair (.npz + .json) to dst, each file replaced atomically."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    for suffix in (".npz", ".json"):
+        tmp = dst.with_name(f".{dst.name}{suffix}.tmp")
+        shutil.copyfile(Path(src).with_suffix(suffix), tmp)
+        os.replace(tmp, dst.with_suffix(suffix))
+
+
+def export_best(study: optuna.Study, phase: int, out: Path) -> None:
+    """After a generation: the phase's best trial so far as out/best_policy (+ best_policy_trial.json)."""
+    best = best_trial(study)
+    if best is not None:
+        copy_policy(best.user_attrs["policy"], out / "best_policy")
+        replace_text(out / "best_policy_trial.json", json.dumps(
+            {"phase": phase, "number": best.number, "value": best.value, "params": best.params}, indent=1))
 
 
 def phase_studies(storage, prefix: str) -> dict[int, optuna.Study]:
@@ -57,13 +83,22 @@ def write_trials_table(storage, prefix: str, path: Path) -> list[dict]:
     w = csv.DictWriter(buf, fieldnames=[*COLUMNS, *params])
     w.writeheader()
     w.writerows(rows)
-    _replace_text(Path(path), buf.getvalue())
+    replace_text(Path(path), buf.getvalue())
     curves = {}
     for p, st in studies.items():
-        done = st.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        if done:
-            best = max(done, key=lambda t: t.value)
+        best = best_trial(st)
+        if best is not None:
             curves[str(p)] = {"number": best.number, "eval_steps": best.user_attrs.get("eval_steps", []),
                               "curve": best.user_attrs.get("curve", {})}
-    _replace_text(Path(path).with_name("best_curves.json"), json.dumps(curves, indent=1))
+    replace_text(Path(path).with_name("best_curves.json"), json.dumps(curves, indent=1))
     return rows
+
+
+def write_outputs(storage, prefix: str, out: Path, phase2_objective: str) -> None:
+    """trials.csv, best_curves.json and the search figures (PNG + SVG) in out."""
+    from autorl_nav.eval.plots import plot_best_curves, plot_search
+
+    write_trials_table(storage, prefix, out / "trials.csv")
+    labels = {1: "true objective", 2: "true objective" if phase2_objective == "true" else "shaped return"}
+    plot_search(out / "trials.csv", out / "search_progress", labels)
+    plot_best_curves(out / "best_curves.json", out / "best_learning_curves")

@@ -4,6 +4,7 @@ evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies
 from __future__ import annotations
 
 import importlib.util
+import os
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -43,9 +44,16 @@ def population_size(hp: Hparams) -> int:
 
 
 def enable_compilation_cache() -> None:
-    """Keep compiled XLA programs on disk so a second run of the same shapes skips compilation."""
+    """With AUTORL_NAV_XLA_CACHE=1, keep compiled XLA programs on disk so that a later process skips compiling the
+    same shapes. Off by default: with JAX 0.10.2 on the CPU, reading an executable that another process wrote
+    (a search worker, a search killed and resumed) sometimes aborted the reader inside XLA's deserializer. Within
+    one process every shape compiles once either way. A size limit turns on JAX's file lock around cache reads and
+    writes, so processes that compile the same program at once never share a half-written file."""
+    if os.environ.get("AUTORL_NAV_XLA_CACHE", "0") != "1":
+        return
     jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "xla"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    jax.config.update("jax_compilation_cache_max_size", 8 * 2**30)  # [bytes]; least recently used go first
 
 
 def worlds(cfg: TrainConfig):
