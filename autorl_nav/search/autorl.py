@@ -154,6 +154,8 @@ class Search:
                  tell: list[optuna.Trial], n_total: int) -> dict[int, dict]:
         """Train the populations; tell each trial of `tell` as its population finishes; {number: outcome}."""
         by_number = {t.number: t for t in tell}
+        if getattr(self.executor, "in_process", False):  # jobs run inside submit: their own bars show progress
+            jobs = [replace(job, progress=self.progress) for job in jobs]
         futures = {self.executor.submit(run_population, job): job for job in jobs}
         total = sum(len(j.numbers) for j in jobs) * steps
         done_before = len(study.get_trials(deepcopy=False, states=FINISHED))

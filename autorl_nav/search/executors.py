@@ -18,25 +18,32 @@ def _no_disk_cache() -> None:
 
 
 class LocalExecutor:
-    """workers = 1: jobs run one at a time in a thread of this process; more: one spawned process per worker."""
+    """workers = 1: each job runs at once, in this process's main thread (XLA compiling in a helper thread of a
+    process that had also loaded PyTorch aborted now and then, JAX 0.10.2); more: one spawned process per worker."""
 
     def __init__(self, workers: int = 1):
         if workers < 1:
             raise ValueError(f"--workers must be >= 1, got {workers}")
         self.workers = workers
-        if workers == 1:
-            self._pool = cf.ThreadPoolExecutor(max_workers=1)
-        else:
-            self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                                initializer=_no_disk_cache)
+        self.in_process = workers == 1
+        self._pool = None if self.in_process else cf.ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_no_disk_cache)
 
     def submit(self, fn: Callable, job) -> cf.Future:
-        """Run fn(job) when a worker is free."""
-        return self._pool.submit(fn, job)
+        """Run fn(job): here and now with one worker (the Future comes back done), else when a worker is free."""
+        if self._pool is not None:
+            return self._pool.submit(fn, job)
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(job))
+        except Exception as err:  # noqa: BLE001 - handed to the caller through the Future, as a pool would
+            fut.set_exception(err)
+        return fut
 
     def close(self) -> None:
         """Wait for running jobs and release the workers."""
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 class RayExecutor:
