@@ -154,8 +154,10 @@ def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_tr
     url = f"sqlite:///{tmp_path / 'study.db'}"
     before = {t.number: t for t in optuna.load_study(study_name="autorl-phase1", storage=url).get_trials()}
     assert "RUNNING" in [t.state.name for t in before.values()]
-    preset = search_job.TINY_HALVING if halving else search_job.TINY
-    _search(tmp_path, resume=True, preset=preset)
+    # resume as a user would: the same command again, in a new process
+    done = subprocess.run(cmd + ([] if halving else ["-"]) + ["--resume"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
     after = _trials(tmp_path)
     assert sorted(after) == sorted(_trials(out))  # every trial once, none lost, none repeated
     for n, t in before.items():
