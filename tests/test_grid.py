@@ -53,7 +53,7 @@ def test_disk_cache_returns_identical_worlds(tmp_path, monkeypatch, room_map):
     monkeypatch.setenv("AUTORL_NAV_CACHE", str(tmp_path))
     cfg = WorldConfig(path_min_m=5.0, path_max_m=10.0, n_paths=4)
     first = build_world(room_map, cfg)
-    assert len(list(tmp_path.glob("*.npz"))) == 2
+    assert len(list(tmp_path.glob("*.npz"))) == 3  # sector fields, path pool, pedestrian routes
     second = build_world(room_map, cfg)
     for a, b in zip(first, second):
         assert np.array_equal(np.asarray(a), np.asarray(b))

@@ -44,6 +44,8 @@ class EnvConfig:
     v_max: float = 1.0  # [m/s]
     w_max: float = 1.0  # [rad/s]
     robot_radius: float = 0.15  # [m]
+    n_pedestrians: int = 0  # pedestrian slots (EnvParams.ped_count of them walk)
+    ped_substeps: int = 4  # social force integration steps per control period
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
@@ -60,6 +62,8 @@ class EnvConfig:
             "v_max": self.v_max > self.v_min,
             "w_max": self.w_max > 0,
             "robot_radius": self.robot_radius > 0,
+            "n_pedestrians": self.n_pedestrians >= 0,
+            "ped_substeps": self.ped_substeps >= 1,
         }
         for name, ok in checks.items():
             if not ok:
@@ -100,6 +104,28 @@ class EnvParams(NamedTuple):
     sigma_localize: jax.Array  # noise on the pose estimate used for goal observations [m]
     max_steps: jax.Array  # () int32 time limit [steps]
     collision_ends_episode: jax.Array  # () bool: a collision terminates, else the move is not executed
+    # pedestrians (social force model, sim/pedestrians.py; values and where they differ from Helbing & Molnar
+    # 1995 in docs/pedestrians.md)
+    ped_count: jax.Array  # () int32 pedestrians walking (at most EnvConfig.n_pedestrians)
+    ped_radius: jax.Array  # disc radius [m]
+    ped_speed_mean: jax.Array  # mean desired speed [m/s]
+    ped_speed_std: jax.Array  # spread of desired speeds [m/s]
+    ped_vmax_factor: jax.Array  # speed cap as a multiple of the desired speed
+    ped_tau: jax.Array  # relaxation time [s]
+    ped_v0: jax.Array  # pedestrian-pedestrian potential strength [m^2/s^2]
+    ped_sigma: jax.Array  # pedestrian-pedestrian potential range [m]
+    ped_step_time: jax.Array  # the potential's ellipse stretches along a pedestrian's next step_time [s]
+    ped_view_angle: jax.Array  # half the view angle, phi [rad]
+    ped_out_of_view: jax.Array  # weight c of what is behind a pedestrian
+    ped_wall_u0: jax.Array  # wall potential strength [m^2/s^2]
+    ped_wall_range: jax.Array  # wall potential range [m]
+    ped_robot_v0: jax.Array  # robot potential strength [m^2/s^2]
+    ped_robot_sigma: jax.Array  # robot potential range [m]
+    ped_waypoint_radius: jax.Array  # a pedestrian passes a route waypoint within it [m]
+    ped_lookahead: jax.Array  # pedestrians head this far ahead along their route [m]
+    ped_fluctuation: jax.Array  # std of the random fluctuation force [m/s^2]
+    ped_wall_stop: jax.Array  # no pedestrian step brings its centre closer than this to a wall [m]
+    ped_spawn_clear: jax.Array  # pedestrians start at least this far from the robot's start and goal [m]
 
 
 PAPER = {
@@ -114,6 +140,10 @@ HAND_TUNED = {
     "pf": dict(reward=(-0.01, 0.0, -10.0, -0.05, 2.0, 10.0), clearance_dist=0.3, wp_radius=0.5, wp_spacing=1.0,
                n_partial=2, history=4),
 }
+PED_DEFAULTS = dict(ped_count=40, ped_radius=0.3, ped_speed_mean=1.0, ped_speed_std=0.2, ped_vmax_factor=1.3,
+                    ped_tau=0.5, ped_v0=8.0, ped_sigma=0.3, ped_step_time=1.0, ped_view_angle=math.radians(100.0),
+                    ped_out_of_view=0.5, ped_wall_u0=10.0, ped_wall_range=0.1, ped_robot_v0=8.0, ped_robot_sigma=0.3,
+                    ped_waypoint_radius=0.5, ped_lookahead=1.0, ped_fluctuation=2.0, ped_wall_stop=0.1, ped_spawn_clear=1.0)
 PRESETS = {"default": HAND_TUNED, "paper": PAPER}
 STATIC_SHAPING = ("history", "n_partial")
 
@@ -126,7 +156,7 @@ def make_params(task: str = "p2p", preset: str = "default", **overrides) -> EnvP
     values = dict(goal_radius=0.25, eval_goal_radius=0.25, goal_min_dist=5.0, goal_max_dist=10.0,
                   wp_spacing=1.0, wp_radius=0.5, clearance_dist=0.3, eval_wp_spacing=1.0, eval_wp_radius=0.5,
                   sigma_lidar=0.3, sigma_v=0.1, sigma_omega=0.1, sigma_localize=0.1, max_steps=500,
-                  collision_ends_episode=True)
+                  collision_ends_episode=True, **PED_DEFAULTS)
     values.update({k: v for k, v in PRESETS[preset][task].items() if k not in STATIC_SHAPING})
     unknown = set(overrides) - set(EnvParams._fields)
     if unknown:
@@ -146,7 +176,7 @@ def make_config(task: str = "p2p", preset: str = "default", **overrides) -> EnvC
 
 def _as_array(name: str, value) -> jax.Array:
     """A field value as a JAX array of the field's dtype."""
-    if name == "max_steps":
+    if name in ("max_steps", "ped_count"):
         return jnp.asarray(value, jnp.int32)
     if name == "collision_ends_episode":
         return jnp.asarray(value, jnp.bool_)
@@ -160,13 +190,18 @@ def check_params(task: str, params: EnvParams) -> None:
         raise ValueError(f"EnvParams.reward must end in ({n_terms},) for task {task!r} {reward_terms(task)}, "
                          f"got shape {np.shape(params.reward)}")
     positive = ("goal_radius", "eval_goal_radius", "goal_min_dist", "wp_spacing", "wp_radius", "eval_wp_spacing",
-                "eval_wp_radius", "max_steps")
+                "eval_wp_radius", "max_steps", "ped_radius", "ped_speed_mean", "ped_vmax_factor", "ped_tau",
+                "ped_sigma", "ped_wall_range", "ped_robot_sigma", "ped_waypoint_radius", "ped_lookahead", "ped_view_angle")
     for name in positive:
         if not np.all(np.asarray(getattr(params, name)) > 0):
             raise ValueError(f"EnvParams.{name} must be > 0, got {np.asarray(getattr(params, name))}")
-    for name in ("clearance_dist", "sigma_lidar", "sigma_v", "sigma_omega", "sigma_localize"):
+    for name in ("clearance_dist", "sigma_lidar", "sigma_v", "sigma_omega", "sigma_localize", "ped_count",
+                 "ped_speed_std", "ped_v0", "ped_step_time", "ped_out_of_view", "ped_wall_u0", "ped_robot_v0",
+                 "ped_wall_stop", "ped_spawn_clear", "ped_fluctuation"):
         if not np.all(np.asarray(getattr(params, name)) >= 0):
             raise ValueError(f"EnvParams.{name} must be >= 0, got {np.asarray(getattr(params, name))}")
+    if not np.all(np.asarray(params.ped_view_angle) <= np.pi):
+        raise ValueError(f"EnvParams.ped_view_angle must be <= pi, got {np.asarray(params.ped_view_angle)}")
     if not np.all(np.asarray(params.goal_max_dist) >= np.asarray(params.goal_min_dist)):
         raise ValueError("EnvParams.goal_max_dist must be >= goal_min_dist")
     if not np.all(np.isfinite(np.asarray(params.reward))):

@@ -30,9 +30,11 @@ def _spaces(env: NavEnv, world) -> tuple[gym.spaces.Box, gym.spaces.Box]:
 
 
 def _info_dict(info: StepInfo) -> dict[str, Any]:
-    """StepInfo as NumPy values: reward/<term>, collision, goal_reached, objective, is_success, clearance."""
+    """StepInfo as NumPy values: reward/<term>, collision (wall_collision, ped_collision), goal_reached, objective,
+    is_success, clearance."""
     out = {f"reward/{k}": np.asarray(v) for k, v in info.terms.items()}
-    out.update(collision=np.asarray(info.collision), goal_reached=np.asarray(info.goal_reached),
+    out.update(collision=np.asarray(info.collision), wall_collision=np.asarray(info.wall_collision),
+               ped_collision=np.asarray(info.ped_collision), goal_reached=np.asarray(info.goal_reached),
                objective=np.asarray(info.objective), is_success=np.asarray(info.success),
                clearance=np.asarray(info.clearance))
     return out
@@ -93,15 +95,19 @@ class NavGymEnv(gym.Env):
 
 
 def draw_state(core: NavEnv, canvas: Canvas, state, world) -> np.ndarray:
-    """(H, W, 3) frame of one (unbatched) state: noise-free lidar, goal (P2P) or waypoints (PF)."""
+    """(H, W, 3) frame of one (unbatched) state: noise-free lidar, goal (P2P) or waypoints (PF), pedestrians."""
     ranges = np.asarray(core.lidar(state, world))
     angles = beam_angles(core.cfg.n_beams, core.cfg.fov)
+    active = np.asarray(state.crowd.active)
+    peds = dict(pedestrians=np.asarray(state.crowd.pos)[active],
+                ped_radius=float(np.asarray(state.crowd.radius)[active].max()) if active.any() else 0.3)
     if core.cfg.task == "p2p":
         return render_frame(canvas, np.asarray(state.pose), ranges, angles, core.cfg.robot_radius,
-                            goal=np.asarray(state.task.goal))
+                            goal=np.asarray(state.task.goal), **peds)
     n = int(state.task.n_waypoints)
     wps = np.asarray(state.task.waypoints)[:n]
-    return render_frame(canvas, np.asarray(state.pose), ranges, angles, core.cfg.robot_radius, goal=wps[-1], path=wps)
+    return render_frame(canvas, np.asarray(state.pose), ranges, angles, core.cfg.robot_radius, goal=wps[-1], path=wps,
+                        **peds)
 
 
 class NavVectorEnv(VectorEnv):

@@ -6,6 +6,8 @@ from typing import NamedTuple
 
 import jax
 
+from autorl_nav.sim.pedestrians import Crowd
+
 
 class P2PState(NamedTuple):
     """Point-to-point target."""
@@ -43,6 +45,7 @@ class EnvState(NamedTuple):
     pose: jax.Array  # (3,) true pose [m, m, rad]
     velocity: jax.Array  # (2,) executed (v [m/s], omega [rad/s]) of the last step
     task: P2PState | PFState
+    crowd: Crowd  # pedestrians, (M, ...) with M = EnvConfig.n_pedestrians
     frames: jax.Array  # (history, frame_dim) observation frames, oldest first
     t: jax.Array  # () int32 steps taken in this episode
     collided: jax.Array  # () bool: a collision happened in this episode

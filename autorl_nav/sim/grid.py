@@ -31,6 +31,8 @@ class WorldConfig:
     path_max_m: float = 20.0  # [m]
     max_path_vertices: int = 48  # padded vertex count of a pooled path
     seed: int = 0  # seed of the path pool
+    ped_nodes: int = 16  # pedestrian route nodes (routes between every pair)
+    ped_route_vertices: int = 48  # padded vertex count of a pedestrian route
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
@@ -41,6 +43,8 @@ class WorldConfig:
             "n_paths": self.n_paths >= 1,
             "path_min_m": 0 < self.path_min_m <= self.path_max_m,
             "max_path_vertices": self.max_path_vertices >= 2,
+            "ped_nodes": self.ped_nodes >= 2,
+            "ped_route_vertices": self.ped_route_vertices >= 2,
         }
         for name, ok in checks.items():
             if not ok:
@@ -58,6 +62,9 @@ class World(NamedTuple):
     paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex
     path_lengths: jax.Array  # (P,) int32: vertex count of each path
     n_paths: jax.Array  # () int32: valid paths (the rest pads a stacked world)
+    ped_nodes: jax.Array  # (Q, 2) float32: pedestrian route nodes [m]
+    ped_routes: jax.Array  # (Q, Q, R, 2) float32: route vertices from node i to node j [m], padded with the last
+    ped_route_len: jax.Array  # (Q, Q) int32: vertex count of each route, 0 where there is none
     resolution: jax.Array  # () float32 [m / cell]
     origin: jax.Array  # (2,) float32: world position of the lower-left corner of cell (0, 0) [m]
 
@@ -112,6 +119,7 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
     if paths is None:
         paths = pooled_paths(geo, cfg)
     verts, counts = paths
+    nodes, routes, route_len = pedestrian_routes(geo, cfg)
     free = np.flatnonzero(geo.region.ravel()).astype(np.int32)
     return World(
         sector_dist=jnp.asarray(sectors),
@@ -122,6 +130,9 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
         paths=jnp.asarray(verts, jnp.float32),
         path_lengths=jnp.asarray(counts, jnp.int32),
         n_paths=jnp.int32(len(counts)),
+        ped_nodes=jnp.asarray(nodes),
+        ped_routes=jnp.asarray(routes),
+        ped_route_len=jnp.asarray(route_len),
         resolution=jnp.asarray(geo.resolution, jnp.float32),
         origin=jnp.asarray(geo.origin, jnp.float32),
     )
@@ -160,6 +171,18 @@ def pooled_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.nda
     verts, counts = _cached(key, lambda: path_pool(geo.region, geo.clearance_m, geo.resolution, cfg.n_paths,
                                                     cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices, cfg.seed))
     return verts + np.asarray(geo.origin, np.float32), counts
+
+
+def pedestrian_routes(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Q, 2) nodes, (Q, Q, R, 2) routes [m] and (Q, Q) vertex counts for pedestrians (cached)."""
+    from autorl_nav.sim.routes import route_map
+
+    key = ("routes", geo.region.tobytes(), geo.region.shape, geo.resolution, cfg.ped_nodes, cfg.ped_route_vertices,
+           cfg.seed)
+    nodes, routes, counts = _cached(key, lambda: route_map(geo.region, geo.clearance_m, geo.resolution, cfg.ped_nodes,
+                                                           cfg.ped_route_vertices, cfg.seed))
+    origin = np.asarray(geo.origin, np.float32)
+    return nodes + origin, routes + origin, counts
 
 
 CACHE_VERSION = 1  # bump when sectors.py or planner.py change what they compute

@@ -65,14 +65,27 @@ def circle_ranges(xy: jax.Array, angles: jax.Array, centers: jax.Array, radii: j
     return jnp.min(jnp.where(hit, t, max_range), axis=-1, initial=max_range)
 
 
-def obstacle_distance(world: World, xy: jax.Array) -> jax.Array:
-    """() distance from point xy (2,) [m] to the nearest obstacle square among those nearest to the 3 x 3
-    cells around it (exact but in rare corner cases, where it can exceed the truth by a fraction of a cell) [m]."""
+def _square_offsets(world: World, xy: jax.Array) -> jax.Array:
+    """(9, 2) offsets (x, y) [cells] to xy from the nearest point of the obstacle square nearest to each of the
+    3 x 3 cells around it (zero inside a square)."""
     _, h, w = world.sector_dist.shape
     g = (xy - world.origin) / world.resolution
     ix = jnp.clip(jnp.floor(g[0]).astype(jnp.int32) + _NEIGHBOURS[:, 1], 0, w - 1)
     iy = jnp.clip(jnp.floor(g[1]).astype(jnp.int32) + _NEIGHBOURS[:, 0], 0, h - 1)
-    cell = world.nearest[iy, ix].astype(jnp.float32)  # (9, 2)
-    ddy = jnp.maximum(jnp.maximum(cell[:, 0] - g[1], g[1] - cell[:, 0] - 1.0), 0.0)
-    ddx = jnp.maximum(jnp.maximum(cell[:, 1] - g[0], g[0] - cell[:, 1] - 1.0), 0.0)
-    return jnp.min(jnp.hypot(ddx, ddy)) * world.resolution
+    cell = world.nearest[iy, ix].astype(jnp.float32)  # (9, 2) (iy, ix)
+    return jnp.stack([g[0] - jnp.clip(g[0], cell[:, 1], cell[:, 1] + 1.0),
+                      g[1] - jnp.clip(g[1], cell[:, 0], cell[:, 0] + 1.0)], -1)
+
+
+def obstacle_distance(world: World, xy: jax.Array) -> jax.Array:
+    """() distance from point xy (2,) [m] to the nearest obstacle square among those nearest to the 3 x 3
+    cells around it (exact but in rare corner cases, where it can exceed the truth by a fraction of a cell) [m]."""
+    off = _square_offsets(world, xy)
+    return jnp.min(jnp.hypot(off[:, 0], off[:, 1])) * world.resolution
+
+
+def obstacle_vector(world: World, xy: jax.Array) -> jax.Array:
+    """(2,) vector [m] to xy (2,) from the nearest obstacle point (as obstacle_distance finds it); its norm is
+    that distance and its direction the distance field's gradient."""
+    off = _square_offsets(world, xy)
+    return off[jnp.argmin(jnp.sum(off * off, -1))] * world.resolution
