@@ -14,7 +14,7 @@ from autorl_nav.env.state import EnvState, Scenario
 from autorl_nav.env.tasks import path_following, point_to_point
 from autorl_nav.sim.grid import World
 from autorl_nav.sim.lidar import beam_angles, cast_rays, circle_ranges, obstacle_distance
-from autorl_nav.sim.pedestrians import Crowd, SocialForceParams, crowd_reset, crowd_step
+from autorl_nav.sim.pedestrians import Crowd, SocialForceParams, clear_start, crowd_reset, crowd_step
 from autorl_nav.sim.robot import clip_action, unicycle_step
 
 _TASKS: dict[str, ModuleType] = {"p2p": point_to_point, "pf": path_following}
@@ -59,11 +59,16 @@ class NavEnv:
         state = state._replace(frames=jnp.tile(frame, (self.cfg.history, 1)))
         return state, self.observation(state)
 
-    def _start(self, key: jax.Array, params: EnvParams, world: World, scenario: Scenario) -> EnvState:
-        """State at a scenario's start (pedestrians drawn from key), before its first observation frame."""
+    def _start(self, key: jax.Array, params: EnvParams, world: World, scenario: Scenario,
+               crowd: Crowd | None = None) -> EnvState:
+        """State at a scenario's start, before its first observation frame. Pedestrians are drawn from key, or
+        (autoreset) the given crowd walks on, with those near the new start or goal moved away."""
         avoid = jnp.stack([scenario.pose[:2], scenario.goal]).astype(jnp.float32)
-        crowd = crowd_reset(key, self.cfg.n_pedestrians, params.ped_count, world, avoid, params.ped_spawn_clear,
-                            social_force_params(params))
+        sfp = social_force_params(params)
+        if crowd is None:
+            crowd = crowd_reset(key, self.cfg.n_pedestrians, params.ped_count, world, avoid, params.ped_spawn_clear, sfp)
+        elif self.cfg.n_pedestrians:
+            crowd = clear_start(key, crowd, world, avoid, params.ped_spawn_clear, sfp)
         return EnvState(
             pose=scenario.pose.astype(jnp.float32),
             velocity=jnp.zeros(2),
@@ -88,7 +93,8 @@ class NavEnv:
         The lidar is cast once per call either way."""
         k_move, k_scn, k_obs = jax.random.split(key, 3)
         moved, reward, terminated, truncated, info = self._move(k_move, state, action, params, world)
-        fresh = self._start(jax.random.fold_in(k_scn, 1), params, world, self.sample_scenario(k_scn, params, world))
+        fresh = self._start(jax.random.fold_in(k_scn, 1), params, world, self.sample_scenario(k_scn, params, world),
+                            crowd=moved.crowd)
         reset = state.done
         nxt = jax.tree.map(lambda a, b: jnp.where(reset, a, b), fresh, moved)
         nxt = self._push_frame(nxt, self.frame(k_obs, nxt, params, world), reset=reset)

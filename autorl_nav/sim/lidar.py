@@ -89,3 +89,13 @@ def obstacle_vector(world: World, xy: jax.Array) -> jax.Array:
     that distance and its direction the distance field's gradient."""
     off = _square_offsets(world, xy)
     return off[jnp.argmin(jnp.sum(off * off, -1))] * world.resolution
+
+
+def cell_obstacle_vector(world: World, xy: jax.Array) -> jax.Array:
+    """(2,) like obstacle_vector, from the obstacle square nearest to xy's own cell centre only (one lookup
+    instead of nine; off by at most a fraction of a cell near corners) [m]."""
+    _, h, w = world.sector_dist.shape
+    g = (xy - world.origin) / world.resolution
+    cell = world.nearest[jnp.clip(jnp.floor(g[1]).astype(jnp.int32), 0, h - 1),
+                         jnp.clip(jnp.floor(g[0]).astype(jnp.int32), 0, w - 1)].astype(jnp.float32)
+    return jnp.stack([g[0] - jnp.clip(g[0], cell[1], cell[1] + 1.0), g[1] - jnp.clip(g[1], cell[0], cell[0] + 1.0)]) * world.resolution

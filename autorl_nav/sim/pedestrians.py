@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from autorl_nav.sim.grid import World
-from autorl_nav.sim.lidar import obstacle_vector
+from autorl_nav.sim.lidar import cell_obstacle_vector
 
 _EPS = 1e-6
 
@@ -67,20 +67,20 @@ def driving_force(vel: jax.Array, direction: jax.Array, speed0: jax.Array, tau: 
     return (speed0[:, None] * direction - vel) / tau
 
 
-def ellipse_repulsion(r_ab: jax.Array, step_b: jax.Array, e_b: jax.Array, v0: jax.Array, sigma: jax.Array) -> jax.Array:
-    """(..., 2) f_ab = -grad_{r_ab} V0 exp(-b / sigma) [m/s^2]; r_ab = r_a - r_b (..., 2), step_b = |v_b| dt (...), e_b (..., 2)."""
-    y = r_ab - step_b[..., None] * e_b
-    n1 = jnp.sqrt(jnp.sum(r_ab**2, -1) + _EPS**2)
-    n2 = jnp.sqrt(jnp.sum(y**2, -1) + _EPS**2)
+def ellipse_repulsion(rx, ry, step_b, ex, ey, v0, sigma) -> tuple[jax.Array, jax.Array]:
+    """(fx, fy) of f_ab = -grad_{r_ab} V0 exp(-b / sigma) [m/s^2], from the components of r_ab = r_a - r_b [m] and
+    of e_b, and step_b = |v_b| dt [m]; all of one shape (components apart: a trailing axis of 2 does not vectorize)."""
+    yx, yy = rx - step_b * ex, ry - step_b * ey
+    n1 = jnp.sqrt(rx * rx + ry * ry + _EPS**2)
+    n2 = jnp.sqrt(yx * yx + yy * yy + _EPS**2)
     b = 0.5 * jnp.sqrt(jnp.maximum((n1 + n2) ** 2 - step_b**2, _EPS**2))
-    db = (n1 + n2)[..., None] * (r_ab / n1[..., None] + y / n2[..., None]) / (4.0 * b[..., None])
-    return (v0 / sigma * jnp.exp(-b / sigma))[..., None] * db
+    scale = v0 / sigma * jnp.exp(-b / sigma) * (n1 + n2) / (4.0 * b)
+    return scale * (rx / n1 + yx / n2), scale * (ry / n1 + yy / n2)
 
 
-def view_weight(e_a: jax.Array, f_ab: jax.Array, cos_phi: jax.Array, out_of_view: jax.Array) -> jax.Array:
-    """(...,) w(e_a, -f_ab): 1 where the source of f_ab (along -f_ab) is within the view angle of e_a (..., 2), else c."""
-    toward = -f_ab
-    seen = jnp.sum(e_a * toward, -1) >= jnp.sqrt(jnp.sum(toward**2, -1)) * cos_phi
+def view_weight(ex, ey, fx, fy, cos_phi, out_of_view) -> jax.Array:
+    """w(e_a, -f_ab): 1 where the source of f_ab (along -f_ab) is within the view angle of e_a, else c."""
+    seen = -(ex * fx + ey * fy) >= jnp.sqrt(fx * fx + fy * fy) * cos_phi
     return jnp.where(seen, 1.0, out_of_view)
 
 
@@ -95,30 +95,35 @@ def social_accelerations(crowd: Crowd, direction: jax.Array, walls: jax.Array, r
     """{'driving', 'pedestrians', 'walls', 'robot'}: (M, 2) accelerations [m/s^2] of each term.
 
     direction (M, 2) unit vectors to the next waypoints; walls (M, 2) r_aB; robot_vel (2,) world velocity [m/s].
+    Every pair is computed densely: on XLA CPU an (M, M) broadcast is faster than gathering nearest neighbours.
     """
     m = crowd.pos.shape[0]
-    r_ab = crowd.pos[:, None, :] - crowd.pos[None, :, :]  # (M, M, 2)
-    step_b = jnp.sqrt(jnp.sum(crowd.vel**2, -1) + _EPS**2) * p.step_time
-    f_ab = ellipse_repulsion(r_ab, jnp.broadcast_to(step_b[None, :], (m, m)),
-                             jnp.broadcast_to(direction[None], (m, m, 2)), p.v0, p.sigma)
+    x, y, dx, dy = crowd.pos[:, 0], crowd.pos[:, 1], direction[:, 0], direction[:, 1]
+    step_b = jnp.sqrt(jnp.sum(crowd.vel**2, -1) + _EPS**2) * p.step_time  # (M,)
+    fx, fy = ellipse_repulsion(x[:, None] - x[None], y[:, None] - y[None], step_b[None], dx[None], dy[None], p.v0,
+                               p.sigma)  # (M, M): row a, column b
     pair = crowd.active[:, None] & crowd.active[None, :] & ~jnp.eye(m, dtype=bool)
-    w = view_weight(direction[:, None, :], f_ab, p.cos_phi, p.out_of_view)
-    peds = jnp.sum(jnp.where(pair[..., None], w[..., None] * f_ab, 0.0), axis=1)
+    w = jnp.where(pair, view_weight(dx[:, None], dy[:, None], fx, fy, p.cos_phi, p.out_of_view), 0.0)
+    peds = jnp.stack([jnp.sum(w * fx, 1), jnp.sum(w * fy, 1)], -1)
     speed_r = jnp.sqrt(jnp.sum(robot_vel**2) + _EPS**2)
     e_r = robot_vel / speed_r
-    f_ar = ellipse_repulsion(crowd.pos - robot_xy, jnp.full((m,), speed_r * p.step_time), jnp.broadcast_to(e_r, (m, 2)),
-                             p.robot_v0, p.robot_sigma)
-    robot = view_weight(direction, f_ar, p.cos_phi, p.out_of_view)[:, None] * f_ar
+    rx, ry = ellipse_repulsion(x - robot_xy[0], y - robot_xy[1], speed_r * p.step_time, e_r[0], e_r[1], p.robot_v0,
+                               p.robot_sigma)
+    robot = (view_weight(dx, dy, rx, ry, p.cos_phi, p.out_of_view)[:, None] * jnp.stack([rx, ry], -1))
     return {"driving": driving_force(crowd.vel, direction, crowd.speed0, p.tau), "pedestrians": peds,
             "walls": wall_repulsion(walls, p.u0, p.wall_range), "robot": robot}
 
 
 # --- routes and stepping --------------------------------------------------------------------------------------
+def _vertex(world: World, src: jax.Array, dst: jax.Array, i: jax.Array) -> jax.Array:
+    """(..., 2) vertex i of the route src -> dst [m] (one flat gather)."""
+    q, _, r, _ = world.ped_routes.shape
+    return world.ped_routes.reshape(-1, 2)[(src * q + dst) * r + i]
+
+
 def _segment(crowd: Crowd, world: World) -> tuple[jax.Array, jax.Array]:
     """(M, 2), (M, 2): the route vertices before and at each pedestrian's next waypoint [m]."""
-    route = world.ped_routes[crowd.src, crowd.dst]  # (M, R, 2)
-    take = lambda i: jnp.take_along_axis(route, i[:, None, None], axis=1)[:, 0]
-    return take(crowd.wp - 1), take(crowd.wp)
+    return _vertex(world, crowd.src, crowd.dst, crowd.wp - 1), _vertex(world, crowd.src, crowd.dst, crowd.wp)
 
 
 def _along(pos: jax.Array, a: jax.Array, b: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -138,13 +143,15 @@ def _target(crowd: Crowd, world: World, lookahead: jax.Array) -> jax.Array:
     return a + jnp.minimum(s + lookahead, length)[:, None] * u
 
 
-def _next_node(key: jax.Array, src: jax.Array, world: World) -> jax.Array:
-    """(M,) int32 a random node with a route from each src (M,)."""
-    ok = world.ped_route_len[src] > 0  # (M, K)
-    return jax.random.categorical(key, jnp.where(ok, 0.0, -jnp.inf), axis=-1).astype(jnp.int32)
+def _next_node(u: jax.Array, src: jax.Array, back: jax.Array, world: World) -> jax.Array:
+    """(...) int32 a random other node from src, u uniform in [0, 1); `back` (a node with a route from src) where
+    the drawn one has none."""
+    q = world.ped_nodes.shape[0]
+    node = (src + 1 + jnp.minimum(jnp.floor(u * (q - 1)).astype(jnp.int32), q - 2)) % q
+    return jnp.where(world.ped_route_len[src, node] > 0, node, back)
 
 
-def _advance_routes(key: jax.Array, crowd: Crowd, world: World, p: SocialForceParams) -> Crowd:
+def _advance_routes(u: jax.Array, crowd: Crowd, world: World, p: SocialForceParams) -> Crowd:
     """Pass a waypoint once within waypoint_radius of it (the route's end: within lookahead) or beyond it along the
     segment; at a route's end start a route to a new random node."""
     a, b = _segment(crowd, world)
@@ -154,7 +161,7 @@ def _advance_routes(key: jax.Array, crowd: Crowd, world: World, p: SocialForcePa
     near = (jnp.sum((b - crowd.pos) ** 2, -1) < reach**2) | (t >= 1.0)
     wp = crowd.wp + near.astype(jnp.int32)
     arrived = wp >= n
-    fresh = _next_node(key, crowd.dst, world)
+    fresh = _next_node(u, crowd.dst, crowd.src, world)
     return crowd._replace(src=jnp.where(arrived, crowd.dst, crowd.src), dst=jnp.where(arrived, fresh, crowd.dst),
                           wp=jnp.where(arrived, 1, wp))
 
@@ -163,41 +170,43 @@ def crowd_step(key: jax.Array, crowd: Crowd, world: World, robot_xy: jax.Array, 
                p: SocialForceParams, dt: float, substeps: int) -> Crowd:
     """The crowd after one control period dt [s] in `substeps` equal sub-steps; the robot (2,), (2,) is held fixed."""
     h = dt / substeps
+    wall_vectors = jax.vmap(lambda xy: cell_obstacle_vector(world, xy))
 
-    def sub(c: Crowd, k: jax.Array) -> tuple[Crowd, None]:
-        k_route, k_noise = jax.random.split(k)
-        c = _advance_routes(k_route, c, world, p)
+    def sub(carry: tuple[Crowd, jax.Array], draws: tuple[jax.Array, jax.Array]) -> tuple[tuple[Crowd, jax.Array], None]:
+        (c, walls), (u, noise) = carry, draws
+        c = _advance_routes(u, c, world, p)
         to = _target(c, world, p.lookahead) - c.pos
         direction = to / jnp.sqrt(jnp.sum(to**2, -1, keepdims=True) + _EPS**2)
-        walls = jax.vmap(lambda xy: obstacle_vector(world, xy))(c.pos)
         acc = sum(social_accelerations(c, direction, walls, robot_xy, robot_vel, p).values())
-        acc = acc + p.fluctuation * jax.random.normal(k_noise, acc.shape)
+        acc = acc + p.fluctuation * noise
         vel = c.vel + h * acc
         speed = jnp.sqrt(jnp.sum(vel**2, -1) + _EPS**2)
         vel = vel * jnp.minimum(1.0, p.vmax_factor * c.speed0 / speed)[:, None]
         pos = c.pos + h * vel
-        blocked = jax.vmap(lambda xy: jnp.sqrt(jnp.sum(obstacle_vector(world, xy) ** 2)))(pos) < p.wall_stop
-        keep = ~c.active | blocked
-        return c._replace(pos=jnp.where(keep[:, None], c.pos, pos),
-                          vel=jnp.where(keep[:, None], jnp.zeros_like(vel), vel)), None
+        moved = wall_vectors(pos)
+        keep = ~c.active | (jnp.sum(moved**2, -1) < p.wall_stop**2)
+        c = c._replace(pos=jnp.where(keep[:, None], c.pos, pos), vel=jnp.where(keep[:, None], jnp.zeros_like(vel), vel))
+        return (c, jnp.where(keep[:, None], walls, moved)), None
 
-    crowd, _ = jax.lax.scan(sub, crowd, jax.random.split(key, substeps))
+    k_u, k_noise = jax.random.split(key)
+    m = crowd.pos.shape[0]
+    draws = (jax.random.uniform(k_u, (substeps, m)), jax.random.normal(k_noise, (substeps, m, 2)))
+    (crowd, _), _ = jax.lax.scan(sub, (crowd, wall_vectors(crowd.pos)), draws)
     return crowd
 
 
 def crowd_reset(key: jax.Array, n_slots: int, count: jax.Array, world: World, avoid_xy: jax.Array,
-                clear: float, p: SocialForceParams) -> Crowd:
+                clear: float, p: SocialForceParams, tries: int = 8) -> Crowd:
     """A crowd of `count` active pedestrians (of n_slots) spread along random routes, each at least `clear` [m]
-    from the points avoid_xy (A, 2) where one can be found among 8 tries; walking at its desired speed."""
+    from the points avoid_xy (A, 2) where one can be found among `tries`; walking at its desired speed."""
     k_src, k_dst, k_pos, k_speed = jax.random.split(key, 4)
-    tries = 8
     n_nodes = world.ped_nodes.shape[0]
     src = jax.random.randint(k_src, (tries, n_slots), 0, n_nodes)
-    dst = jax.vmap(lambda k, s: _next_node(k, s, world))(jax.random.split(k_dst, tries), src)
+    dst = _next_node(jax.random.uniform(k_dst, (tries, n_slots)), src, src, world)
     n = world.ped_route_len[src, dst]  # (tries, M) >= 2
     u = jax.random.uniform(k_pos, (tries, n_slots)) * (n - 1).astype(jnp.float32)
     seg = jnp.clip(jnp.floor(u).astype(jnp.int32), 0, n - 2)
-    a, b = world.ped_routes[src, dst, seg], world.ped_routes[src, dst, seg + 1]
+    a, b = _vertex(world, src, dst, seg), _vertex(world, src, dst, seg + 1)
     pos = a + (u - seg)[..., None] * (b - a)
     gap = jnp.min(jnp.sqrt(jnp.sum((pos[:, :, None] - avoid_xy) ** 2, -1)), axis=-1)  # (tries, M)
     pick = jnp.argmax(jnp.concatenate([gap >= clear, jnp.ones((1, n_slots), bool)]), axis=0)
@@ -207,4 +216,15 @@ def crowd_reset(key: jax.Array, n_slots: int, count: jax.Array, world: World, av
     speed0 = jnp.maximum(p.speed_mean + p.speed_std * jax.random.normal(k_speed, (n_slots,)), 0.1)
     to = b - a
     vel = speed0[:, None] * to / jnp.sqrt(jnp.sum(to**2, -1, keepdims=True) + _EPS**2)
-    return Crowd(pos=pos, vel=vel, speed0=speed0, radius=jnp.full((n_slots,), p.radius), src=src, dst=dst, wp=wp, active=jnp.arange(n_slots) < count)
+    return Crowd(pos=pos, vel=vel, speed0=speed0, radius=jnp.full((n_slots,), p.radius), src=src, dst=dst, wp=wp,
+                 active=jnp.arange(n_slots) < count)
+
+
+def clear_start(key: jax.Array, crowd: Crowd, world: World, avoid_xy: jax.Array, clear: float,
+                p: SocialForceParams) -> Crowd:
+    """The crowd walking on into a new episode, but with each pedestrian within `clear` [m] of the points avoid_xy
+    (A, 2) moved to a random point of a random route (one try: cheap enough for every autoreset step)."""
+    fresh = crowd_reset(key, crowd.pos.shape[0], jnp.int32(0), world, avoid_xy, clear, p, tries=1)
+    near = jnp.min(jnp.sum((crowd.pos[:, None] - avoid_xy) ** 2, -1), axis=-1) < clear**2
+    moved = jax.tree.map(lambda a, b: jnp.where(near.reshape(near.shape + (1,) * (a.ndim - 1)), a, b), fresh, crowd)
+    return moved._replace(active=crowd.active, radius=crowd.radius, speed0=crowd.speed0)

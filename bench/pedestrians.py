@@ -1,0 +1,99 @@
+"""P2P env steps/s with 40 pedestrians against none (batch 1024, willow_garage), and pysocialforce stepping one
+40-pedestrian scene, in the same run; prints one JSON line.
+
+Run from the repository root: python bench/pedestrians.py   (progress goes to stderr; needs the test extra)
+pysocialforce runs in a subprocess of its own (its numba LLVM stays out of the process that runs XLA).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+from autorl_nav.env.config import make_config, make_params  # noqa: E402
+from autorl_nav.env.env import NavEnv  # noqa: E402
+from autorl_nav.env.world_cache import get_world  # noqa: E402
+
+MAP, BATCH, PEDS = "willow_garage", 1024, 40
+STEPS, REPEATS = 20, 5  # env steps per jit call, timed calls
+PSF_STEPS = 200  # pysocialforce scene steps timed (after 5 untimed)
+
+PSF_SCRIPT = """
+import json, sys, time
+import numpy as np
+import pysocialforce as psf
+rng = np.random.default_rng(0)
+n = int(sys.argv[1])
+state = np.concatenate([rng.uniform(1, 19, (n, 2)), rng.normal(0, 0.5, (n, 2)), rng.uniform(1, 19, (n, 2))], 1)
+walls = [[0, 20, 0, 0], [0, 20, 20, 20], [0, 0, 0, 20], [20, 20, 0, 20], [8, 12, 10, 10]]
+sim = psf.Simulator(state, obstacles=walls)
+sim.scene_config.config["enable_group"] = False
+sim.forces = sim.make_forces(sim.config)
+sim.step(5)
+t0 = time.perf_counter()
+sim.step(int(sys.argv[2]))
+print(json.dumps({"steps_per_s": int(sys.argv[2]) / (time.perf_counter() - t0)}))
+"""
+
+
+def log(msg: str) -> None:
+    """Progress to stderr (stdout carries only the JSON line)."""
+    print(f"[pedestrians] {msg}", file=sys.stderr, flush=True)
+
+
+def env_rate(n_peds: int, world) -> float:
+    """Median env steps/s of jit(scan(vmap(autoreset_step))) over BATCH robots with n_peds pedestrians each."""
+    env = NavEnv(make_config("p2p", n_pedestrians=n_peds))
+    params = make_params("p2p", ped_count=n_peds)
+    step = jax.vmap(env.autoreset_step, in_axes=(0, 0, 0, None, None))
+
+    @jax.jit
+    def run(state, key):
+        """STEPS steps of random actions; the final state and key."""
+        def body(carry, _):
+            s, k = carry
+            k, k_act, k_step = jax.random.split(k, 3)
+            act = jax.random.uniform(k_act, (BATCH, 2), minval=jnp.array([-0.2, -1.0]), maxval=jnp.array([1.0, 1.0]))
+            s = step(jax.random.split(k_step, BATCH), s, act, params, world)[0]
+            return (s, k), None
+        return jax.lax.scan(body, (state, key), None, length=STEPS)[0]
+
+    state, _ = jax.jit(jax.vmap(env.reset, in_axes=(0, None, None)))(jax.random.split(jax.random.key(0), BATCH),
+                                                                      params, world)
+    carry = jax.block_until_ready(run(state, jax.random.key(1)))  # compile
+    rates = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        carry = jax.block_until_ready(run(*carry))
+        rates.append(STEPS * BATCH / (time.perf_counter() - t0))
+    log(f"{n_peds} pedestrians: {statistics.median(rates):,.0f} env steps/s (median of {REPEATS})")
+    return statistics.median(rates)
+
+
+def main() -> None:
+    """Time both, print the JSON line."""
+    world = get_world(MAP)
+    bare, crowded = env_rate(0, world), env_rate(PEDS, world)
+    done = subprocess.run([sys.executable, "-c", PSF_SCRIPT, str(PEDS), str(PSF_STEPS)], capture_output=True,
+                          text=True, timeout=600)
+    if done.returncode != 0:
+        raise SystemExit(f"pysocialforce failed: {done.stderr[-2000:]}")
+    psf_rate = json.loads(done.stdout.strip().splitlines()[-1])["steps_per_s"]
+    log(f"pysocialforce, one scene of {PEDS}: {psf_rate:,.1f} steps/s")
+    print(json.dumps({"env_steps_per_s": round(crowded), "batch": BATCH, "pedestrians": PEDS,
+                      "pysocialforce_steps_per_s": round(psf_rate, 1), "env_steps_per_s_no_pedestrians": round(bare),
+                      "kept_fraction": round(crowded / bare, 3), "vs_pysocialforce": round(crowded / psf_rate, 1),
+                      "map": MAP, "device": jax.devices()[0].platform}))
+
+
+if __name__ == "__main__":
+    main()
