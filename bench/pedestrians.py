@@ -20,7 +20,9 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from autorl_nav.env.config import make_config, make_params  # noqa: E402
-from autorl_nav.env.env import NavEnv  # noqa: E402
+from autorl_nav.env.env import NavEnv, social_force_params  # noqa: E402
+from autorl_nav.eval.crowd import crowd_liveness  # noqa: E402
+from autorl_nav.sim.maps import bundled_map_names  # noqa: E402
 from autorl_nav.env.world_cache import get_world  # noqa: E402
 
 MAP, BATCH, PEDS = "willow_garage", 1024, 40
@@ -89,10 +91,16 @@ def main() -> None:
         raise SystemExit(f"pysocialforce failed: {done.stderr[-2000:]}")
     psf_rate = json.loads(done.stdout.strip().splitlines()[-1])["steps_per_s"]
     log(f"pysocialforce, one scene of {PEDS}: {psf_rate:,.1f} steps/s")
+    live = {}
+    for name in bundled_map_names():  # 40 pedestrians, 500 steps, as the liveness tests
+        stats = crowd_liveness(get_world(name), social_force_params(make_params("p2p")), n=PEDS,
+                               substeps=make_config("p2p").ped_substeps)
+        live[name] = {k: round(v, 4) for k, v in stats.items()}
+        log(f"liveness {name}: {live[name]}")
     print(json.dumps({"env_steps_per_s": round(crowded), "batch": BATCH, "pedestrians": PEDS,
                       "pysocialforce_steps_per_s": round(psf_rate, 1), "env_steps_per_s_no_pedestrians": round(bare),
                       "kept_fraction": round(crowded / bare, 3), "vs_pysocialforce": round(crowded / psf_rate, 1),
-                      "map": MAP, "device": jax.devices()[0].platform}))
+                      "map": MAP, "device": jax.devices()[0].platform, "liveness": live}))
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from autorl_nav.env.config import PED_DEFAULTS, make_config, make_params
 from autorl_nav.env.env import NavEnv, social_force_params
 from autorl_nav.env.state import Scenario
 from autorl_nav.env.world_cache import get_world
-from autorl_nav.sim.lidar import obstacle_distance
+from autorl_nav.eval.crowd import crowd_liveness
 from autorl_nav.sim.pedestrians import Crowd, clear_start, crowd_reset, crowd_step, social_accelerations
 from tests.reference.social_force_ref import accelerations
 
@@ -99,29 +99,14 @@ def test_the_shared_terms_match_pysocialforce(tmp_path):
         np.testing.assert_allclose(np.asarray(ours[term]), theirs[term], atol=0.02 * scale, rtol=0.02, err_msg=term)
 
 
-def _liveness(name: str, steps: int = 500):
-    """(speeds (T, M), centre-to-wall distances (T, M), overlapping pairs per step (T,)) of 40 pedestrians."""
-    world = get_world(name)
-    p = social_force_params(make_params("p2p"))
-    crowd = crowd_reset(jax.random.key(0), 40, jnp.int32(40), world, FAR[None], 1.0, p)
-
-    def body(c, k):
-        c = crowd_step(k, c, world, FAR, jnp.zeros(2), p, 0.2, make_config("p2p").ped_substeps)
-        d = jnp.linalg.norm(c.pos[:, None] - c.pos[None], axis=-1) + 1e3 * jnp.eye(40)
-        wall = jax.vmap(lambda xy: obstacle_distance(world, xy))(c.pos)
-        return c, (jnp.linalg.norm(c.vel, axis=-1), wall, jnp.sum(d < c.radius[:, None] + c.radius[None]) / 2)
-
-    _, out = jax.jit(lambda c: jax.lax.scan(body, c, jax.random.split(jax.random.key(1), steps)))(crowd)
-    return tuple(np.asarray(o) for o in out)
-
-
 @pytest.mark.parametrize("name", EVAL_BUILDINGS)
 def test_forty_pedestrians_keep_walking_in_every_evaluation_building(name):
-    speeds, walls, overlaps = _liveness(name)
-    assert np.median(speeds) >= 0.5
-    assert walls.min() >= 0.5 * PED_DEFAULTS["ped_wall_stop"]  # no centre ever inside (or at) a wall
-    assert overlaps.sum() / (len(overlaps) * 40 * 39 / 2) < 0.01
-    assert speeds.max() <= PED_DEFAULTS["ped_vmax_factor"] * (PED_DEFAULTS["ped_speed_mean"] + 5 * PED_DEFAULTS["ped_speed_std"])
+    p = social_force_params(make_params("p2p"))
+    live = crowd_liveness(get_world(name), p, n=40, steps=500, substeps=make_config("p2p").ped_substeps)
+    assert live["median_speed"] >= 0.5
+    assert live["min_wall_distance"] >= 0.5 * PED_DEFAULTS["ped_wall_stop"]  # no centre ever inside (or at) a wall
+    assert live["overlap_fraction"] < 0.01
+    assert live["max_speed"] <= PED_DEFAULTS["ped_vmax_factor"] * (PED_DEFAULTS["ped_speed_mean"] + 5 * PED_DEFAULTS["ped_speed_std"])
 
 
 def _room_env(n: int, **params):
