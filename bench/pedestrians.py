@@ -11,6 +11,7 @@ import json
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -85,8 +86,9 @@ def main() -> None:
     """Time both, print the JSON line."""
     world = get_world(MAP)
     bare, crowded = env_rate(0, world), env_rate(PEDS, world)
-    done = subprocess.run([sys.executable, "-c", PSF_SCRIPT, str(PEDS), str(PSF_STEPS)], capture_output=True,
-                          text=True, timeout=600)
+    with tempfile.TemporaryDirectory() as scratch:  # pysocialforce writes a file.log into its working directory
+        done = subprocess.run([sys.executable, "-c", PSF_SCRIPT, str(PEDS), str(PSF_STEPS)], capture_output=True,
+                              text=True, timeout=600, cwd=scratch)
     if done.returncode != 0:
         raise SystemExit(f"pysocialforce failed: {done.stderr[-2000:]}")
     psf_rate = json.loads(done.stdout.strip().splitlines()[-1])["steps_per_s"]

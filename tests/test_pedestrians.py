@@ -1,6 +1,7 @@
 """Pedestrians: the social force terms against a NumPy reference and against pysocialforce, liveness in every
 bundled evaluation building, and how the robot sees and hits them."""
 
+import importlib.util
 import math
 import os
 import subprocess
@@ -69,7 +70,8 @@ def test_the_shared_terms_match_pysocialforce(tmp_path):
       1995 terms; we follow the 1995 paper, whose terms are these;
     - pysocialforce differentiates the potential with forward differences (step 1e-3 m), hence the tolerance;
     - we add a fluctuation term (the paper's random variations) and a hard wall stop, which pysocialforce lacks."""
-    pytest.importorskip("pysocialforce")
+    if importlib.util.find_spec("pysocialforce") is None:  # never import it here: numba's LLVM stays out
+        pytest.skip("pysocialforce is not installed (it is in the test extra)")
     rng = np.random.default_rng(5)
     m = 8
     pos = rng.uniform(0, 6, (m, 2))
@@ -79,8 +81,10 @@ def test_the_shared_terms_match_pysocialforce(tmp_path):
     wall = np.stack([np.linspace(-1, 7, 801), np.full(801, -0.6)], 1)  # one boundary, points 1 cm apart
     params = dict(tau=0.5, step_time=1.0, v0=8.0, sigma=0.3, phi_deg=100.0, out_of_view=0.5, u0=10.0, wall_range=0.4)
     np.savez(tmp_path / "in.npz", pos=pos, vel=vel, goal=goal, speed0=speed0, obstacle=wall, **params)
+    # in tmp_path: pysocialforce writes a file.log into its working directory
     done = subprocess.run([sys.executable, "-m", "tests.reference.pysocialforce_forces", str(tmp_path / "in.npz"),
-                           str(tmp_path / "out.npz")], cwd=ROOT, capture_output=True, text=True, timeout=300)
+                           str(tmp_path / "out.npz")], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert done.returncode == 0, done.stderr[-3000:]
     theirs = dict(np.load(tmp_path / "out.npz"))
     direction = (goal - pos) / np.linalg.norm(goal - pos, axis=1, keepdims=True)
