@@ -1,9 +1,15 @@
-"""A tiny two-phase search in an empty room, shared by the search tests and run as a subprocess by the kill test:
-python -m tests.search_job OUT_DIR [STORAGE_URL|-] [--resume] [--halving] [--ray]."""
+"""A tiny two-phase search in an empty room, shared by the search tests and run by them as a subprocess (the test
+process itself never trains: a long-lived process that had compiled many JAX programs crashed inside XLA):
 
+python -m tests.search_job OUT [STORAGE_URL|-] [--study NAME] [--resume] [--halving] [--ray | --workers N]
+                           [--seed S] [--phase1-only] [--flaky] [--quick]
+
+OUT gets the room's map, the default SQLite storage (unless STORAGE_URL) and the search's outputs; summary.json
+once both phases are done."""
+
+import argparse
 import dataclasses
 import os
-import sys
 import tempfile
 
 os.environ.setdefault("AUTORL_NAV_CACHE", os.path.join(tempfile.gettempdir(), "autorl_nav_test_cache"))
@@ -24,6 +30,7 @@ TINY_HALVING = dataclasses.replace(TINY, halving=2, rungs=1)
 RANGES = {f"{f}.{i}": (4, 24) for f, n in (("actor_widths", 3), ("critic_embed", 2), ("critic_joint", 2))
           for i in range(n)}
 RANGES.update({"actor_widths.0": (4, 64), "critic_embed.0": (4, 64), "critic_embed.1": (4, 24)})
+FLAKY_ERRORS = ("worker lost", "diverged (NaN or inf in losses or parameters)")
 
 
 def room_yaml(folder: str) -> str:
@@ -42,18 +49,77 @@ def run(out: str, map_yaml: str, executor, storage: str | None = None, resume: b
     return Search(settings(out, map_yaml, storage, resume, **kw), progress=False).run(executor)
 
 
-if __name__ == "__main__":
+def make_flaky() -> None:
+    """In-process jobs only (LocalExecutor(1)): the phase-1 population holding trial 4 dies ('worker lost'), and
+    phase 2's trial 1 comes back diverged."""
+    from autorl_nav.search import autorl
+
+    real = autorl.run_population
+
+    def flaky(job):
+        if job.phase == 1 and 4 in job.numbers:  # the worker dies
+            raise RuntimeError(FLAKY_ERRORS[0])
+        outcomes = real(job)
+        for o in outcomes:
+            if job.phase == 2 and o["number"] == 1:  # the agent diverged
+                o.update(failed=True, error=FLAKY_ERRORS[1])
+        return outcomes
+
+    autorl.run_population = flaky
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line above."""
+    p = argparse.ArgumentParser(prog="python -m tests.search_job", description=__doc__.split("\n\n")[0])
+    p.add_argument("out", help="search directory")
+    p.add_argument("storage", nargs="?", default="-", help="Optuna storage URL; '-' (default): OUT/study.db")
+    p.add_argument("--study", default="autorl", help="study name prefix")
+    p.add_argument("--resume", action="store_true", help="continue the stored search")
+    p.add_argument("--halving", action="store_true", help="TINY_HALVING instead of TINY")
+    p.add_argument("--ray", action="store_true", help="jobs on a local Ray cluster")
+    p.add_argument("--workers", type=int, default=1, help="LocalExecutor(N) (1: jobs in this process)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--phase1-only", action="store_true", help="run phase 1 only, as if killed between the phases")
+    p.add_argument("--flaky", action="store_true", help="trial 4 of phase 1 crashes, trial 1 of phase 2 diverges")
+    p.add_argument("--quick", action="store_true",
+                   help="not the tiny search: the quick preset itself in train_gdc3_wing with the default ranges")
+    args = p.parse_args(argv)
+    if args.flaky and (args.ray or args.workers != 1):
+        p.error("--flaky patches this process's jobs: it needs --workers 1 and no --ray")
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the search the command line asks for."""
     from autorl_nav.search.executors import LocalExecutor
 
-    out, storage = sys.argv[1], (sys.argv[2] if len(sys.argv) > 2 and sys.argv[2] != "-" else None)
-    preset = TINY_HALVING if "--halving" in sys.argv else TINY
-    if "--ray" in sys.argv:  # in a process of its own: Ray's threads stay out of the test process
+    args = parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    storage = None if args.storage == "-" else args.storage
+    if args.quick:
+        s = SearchSettings(task="p2p", map="train_gdc3_wing", preset=get_preset("quick"), out_dir=args.out,
+                           storage=storage, study=args.study, seed=args.seed, resume=args.resume)
+    else:
+        s = settings(args.out, room_yaml(args.out), storage, args.resume, study=args.study, seed=args.seed,
+                     preset=TINY_HALVING if args.halving else TINY)
+    if args.flaky:
+        make_flaky()
+    if args.ray:  # in a process of its own: Ray's threads stay out of the test process
         from autorl_nav.search.executors import RayExecutor
 
         executor = RayExecutor("local")
     else:
-        executor = LocalExecutor(1)
+        executor = LocalExecutor(args.workers)
     try:
-        run(out, room_yaml(out), executor, storage, "--resume" in sys.argv, preset=preset)
+        search = Search(s, progress=False)
+        if args.phase1_only:
+            search.executor = executor
+            search.run_phase(1, None)
+        else:
+            search.run(executor)
     finally:
         executor.close()
+
+
+if __name__ == "__main__":
+    main()

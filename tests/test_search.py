@@ -1,5 +1,7 @@
 """The AutoRL search: spaces and their seeded trial, reproducibility, kill-and-resume, bad input, storages and
-executors. Every search here is the tiny one of tests/search_job.py in an empty room."""
+executors. Every search here is the tiny one of tests/search_job.py in an empty room, and every search that trains
+runs in a fresh `python -m tests.search_job` process: this process never trains or compiles one (in the full suite,
+a long-lived process that had compiled many JAX programs, with PyTorch loaded, crashed inside XLA)."""
 
 import csv
 import importlib.util
@@ -16,7 +18,6 @@ import numpy as np
 import optuna
 import pytest
 
-from autorl_nav.cli import main
 from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
 from autorl_nav.search.autorl import Search
 from autorl_nav.search.executors import LocalExecutor
@@ -41,13 +42,32 @@ def _trials(out: Path) -> dict:
     return rows
 
 
-def _search(out: Path, executor=None, **kw) -> dict:
-    """Run the tiny search in out (default: on the in-process executor); its summary."""
-    ex = executor or LocalExecutor(1)
+def _job(out: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """`python -m tests.search_job out *args` to its end (asserted successful; stderr's tail shown otherwise)."""
+    cmd = [sys.executable, "-m", "tests.search_job", str(out), *args]
     try:
-        return search_job.run(str(out), search_job.room_yaml(str(out)), ex, **kw)
-    finally:
-        ex.close()
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as err:
+        tail = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) else (err.stderr or "")
+        pytest.fail(f"{' '.join(cmd[1:])} ran past {timeout:g} s; stderr ends:\n{tail[-3000:]}")
+    assert done.returncode == 0, f"{' '.join(cmd[1:])} exited {done.returncode}; stderr ends:\n{done.stderr[-3000:]}"
+    return done
+
+
+def _cli(*args: str) -> tuple[int, str]:
+    """(exit status, stderr) of `autorl-nav *args` in a fresh process (the search command builds its map's world,
+    on the device, before it checks the rest of its input: compiles kept out of this process too)."""
+    done = subprocess.run([sys.executable, "-m", "autorl_nav.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    return done.returncode, done.stderr
+
+
+def _search(out: Path, *args: str, storage: str | None = None, timeout: float = 600) -> dict | None:
+    """Run the tiny search in out in a fresh process (search_job's flags in args); its summary, None where it
+    wrote none (--phase1-only)."""
+    _job(out, storage or "-", *args, timeout=timeout)
+    path = out / "summary.json"
+    return json.loads(path.read_text()) if path.exists() else None
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +81,7 @@ def reference(tmp_path_factory):
 def halving_reference(tmp_path_factory):
     """(out dir, summary) of one uninterrupted tiny search with successive halving."""
     out = tmp_path_factory.mktemp("halving")
-    return out, _search(out, preset=search_job.TINY_HALVING)
+    return out, _search(out, "--halving")
 
 
 # --- spaces ---------------------------------------------------------------------------------------------------
@@ -198,10 +218,11 @@ def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(refere
     (["--storage", "sqlite:////no/such/folder/study.db"], "does not exist"),
     (["--workers", "0"], "--workers must be >= 1"),
 ])
-def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, capsys, args, words):
+def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, args, words):
     out = tmp_path / "search"
-    assert main(["search", "--out", str(out), *args]) == 2
-    assert words in capsys.readouterr().err
+    code, err = _cli("search", "--out", str(out), *args)
+    assert code == 2, err[-3000:]
+    assert words in err
     assert not out.exists()
 
 
@@ -213,7 +234,7 @@ def test_an_unreachable_postgres_url_is_a_clear_error(tmp_path):
     assert "secret" not in str(err.value)
 
 
-def test_a_study_of_another_search_is_refused(reference, tmp_path, capsys):
+def test_a_study_of_another_search_is_refused(reference, tmp_path):
     out, _ = reference
     url = f"sqlite:///{out / 'study.db'}"
     with pytest.raises(StorageError, match="already exists"):  # without --resume
@@ -221,9 +242,9 @@ def test_a_study_of_another_search_is_refused(reference, tmp_path, capsys):
     with pytest.raises(StorageError, match="another search"):  # another seed, resumed
         Search(search_job.settings(str(tmp_path / "b"), str(out / "room.yaml"), storage=url, resume=True,
                                    seed=1)).run(LocalExecutor(1))
-    code = main(["search", "--task", "pf", "--map", str(out / "room.yaml"), "--storage", url, "--resume",
-                 "--out", str(tmp_path / "c")])
-    assert code == 2 and "another search" in capsys.readouterr().err
+    code, err = _cli("search", "--task", "pf", "--map", str(out / "room.yaml"), "--storage", url, "--resume",
+                     "--out", str(tmp_path / "c"))
+    assert code == 2 and "another search" in err, err[-3000:]
     assert not (tmp_path / "c" / "trials").exists()
 
 
@@ -235,12 +256,9 @@ def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
         pytest.skip("no PostgreSQL server: set AUTORL_NAV_TEST_POSTGRES=postgresql://user:pw@host/db")
     out, _ = reference
     study = f"t{uuid.uuid4().hex[:10]}"
-    s = search_job.settings(str(tmp_path), search_job.room_yaml(str(tmp_path)), storage=POSTGRES, study=study)
-    search = Search(s, progress=False)
-    search.executor = LocalExecutor(1)
-    search.run_phase(1, None)  # stop after phase 1, as if killed between the phases
-    Search(search_job.settings(str(tmp_path), s.map, storage=POSTGRES, study=study, resume=True),
-           progress=False).run(LocalExecutor(1))
+    # stop after phase 1, as if killed between the phases; then resume in a new process
+    assert _search(tmp_path, "--study", study, "--phase1-only", storage=POSTGRES) is None
+    _search(tmp_path, "--study", study, "--resume", storage=POSTGRES)
     got = {}
     for phase in (1, 2):
         for t in optuna.load_study(study_name=f"{study}-phase{phase}", storage=POSTGRES).get_trials():
@@ -250,7 +268,7 @@ def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
 
 def test_two_worker_processes_give_the_in_process_trials(reference, tmp_path):
     out, _ = reference
-    _search(tmp_path, LocalExecutor(2))
+    _search(tmp_path, "--workers", "2")
     assert _trials(tmp_path) == _trials(out)
 
 
@@ -258,28 +276,14 @@ def test_the_ray_executor_gives_the_local_executors_trials(reference, tmp_path):
     if not NEED and importlib.util.find_spec("ray") is None:  # never import Ray here: its threads crash pytest
         pytest.skip("Ray is not installed")
     out, _ = reference
-    done = subprocess.run([sys.executable, "-m", "tests.search_job", str(tmp_path), "-", "--ray"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
+    _search(tmp_path, "--ray")
     assert _trials(tmp_path) == _trials(out)
 
 
-def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path, monkeypatch):
-    from autorl_nav.search import autorl
-
-    real = autorl.run_population
-
-    def flaky(job):
-        if job.phase == 1 and 4 in job.numbers:  # the worker dies
-            raise RuntimeError("worker lost")
-        outcomes = real(job)
-        for o in outcomes:
-            if job.phase == 2 and o["number"] == 1:  # the agent diverged
-                o.update(failed=True, error="diverged (NaN or inf in losses or parameters)")
-        return outcomes
-
-    monkeypatch.setattr(autorl, "run_population", flaky)
-    summary = _search(tmp_path)
+def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path):
+    # --flaky: the phase-1 population holding trial 4 raises RuntimeError("worker lost"); phase 2's trial 1 comes
+    # back failed, "diverged (NaN or inf in losses or parameters)"
+    summary = _search(tmp_path, "--flaky")
     trials = _trials(tmp_path)
     assert trials[(1, 4)][0] == "FAIL" and trials[(2, 1)][0] == "FAIL"
     assert all(state == "COMPLETE" for key, (state, *_) in trials.items() if key not in ((1, 4), (2, 1)))
@@ -294,11 +298,7 @@ def test_the_quick_preset_beats_its_hand_tuned_trial_in_the_training_building(tm
     trials of 40,000 steps, 8.5 min on 2 cores). Measured with seed 0 (bench/autorl_quick.py): the phase-2
     winner reached 0.19 +- 0.03 held-out success on 200 fresh episodes, the hand-tuned trial 0.00; phase 1 could
     not tell its trials apart at 40,000 steps (all 0.00 or 0.01)."""
-    from autorl_nav.search.autorl import SearchSettings
-
-    s = SearchSettings(task="p2p", map="train_gdc3_wing", preset=get_preset("quick"), out_dir=str(tmp_path))
-    ex = LocalExecutor(1)
-    summary = Search(s, progress=False).run(ex)
-    ex.close()
+    _job(tmp_path, "--quick", timeout=3600)  # the quick preset in train_gdc3_wing, default ranges
+    summary = json.loads((tmp_path / "summary.json").read_text())
     best, hand = summary["phase2"]["reeval"], summary["phase1"]["seeded_reeval"]
     assert best["objective"] - 2 * best["objective_se"] > hand["objective"]
