@@ -39,16 +39,21 @@ def _scene(seed: int, m: int = 12):
                 direction=direction, walls=walls, robot_xy=rng.uniform(0, 8, 2), robot_vel=rng.normal(0, 0.5, 2))
 
 
+def _crowd(pos, vel, speed0, active) -> Crowd:
+    """A Crowd of these (M, 2), (M, 2), (M,), (M,) arrays with 0.3 m discs; routes unused (node 0, waypoint 1)."""
+    m = len(pos)
+    return Crowd(pos=jnp.asarray(pos), vel=jnp.asarray(vel), speed0=jnp.asarray(speed0), radius=jnp.full(m, 0.3),
+                 src=jnp.zeros(m, jnp.int32), dst=jnp.zeros(m, jnp.int32), wp=jnp.ones(m, jnp.int32),
+                 active=jnp.asarray(active))
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_accelerations_match_the_numpy_reference(seed):
     s = _scene(seed)
     p = social_force_params(make_params("p2p"))
     with jax.enable_x64(True):
         p64 = jax.tree.map(lambda x: jnp.asarray(x, jnp.float64), p)
-        crowd = Crowd(pos=jnp.asarray(s["pos"]), vel=jnp.asarray(s["vel"]), speed0=jnp.asarray(s["speed0"]),
-                      radius=jnp.full(len(s["pos"]), 0.3), src=jnp.zeros(len(s["pos"]), jnp.int32),
-                      dst=jnp.zeros(len(s["pos"]), jnp.int32), wp=jnp.ones(len(s["pos"]), jnp.int32),
-                      active=jnp.asarray(s["active"]))
+        crowd = _crowd(s["pos"], s["vel"], s["speed0"], s["active"])
         ours = social_accelerations(crowd, jnp.asarray(s["direction"]), jnp.asarray(s["walls"]),
                                     jnp.asarray(s["robot_xy"]), jnp.asarray(s["robot_vel"]), p64)
         ours = {k: np.asarray(v) for k, v in ours.items()}
@@ -92,9 +97,7 @@ def test_the_shared_terms_match_pysocialforce(tmp_path):
     p = social_force_params(make_params("p2p", ped_tau=0.5, ped_step_time=1.0, ped_v0=8.0, ped_sigma=0.3,
                                         ped_view_angle=math.radians(100.0), ped_out_of_view=0.5, ped_wall_u0=10.0,
                                         ped_wall_range=0.4))
-    crowd = Crowd(pos=jnp.asarray(pos, jnp.float32), vel=jnp.asarray(vel, jnp.float32),
-                  speed0=jnp.asarray(speed0, jnp.float32), radius=jnp.full(m, 0.3), src=jnp.zeros(m, jnp.int32),
-                  dst=jnp.zeros(m, jnp.int32), wp=jnp.ones(m, jnp.int32), active=jnp.ones(m, bool))
+    crowd = _crowd(pos.astype(np.float32), vel.astype(np.float32), speed0.astype(np.float32), np.ones(m, bool))
     ours = social_accelerations(crowd, jnp.asarray(direction, jnp.float32), jnp.asarray(pos - nearest, jnp.float32),
                                 FAR, jnp.zeros(2), p)
     for term in ("driving", "pedestrians", "walls"):

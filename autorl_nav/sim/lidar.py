@@ -72,9 +72,14 @@ def _square_offsets(world: World, xy: jax.Array) -> jax.Array:
     g = (xy - world.origin) / world.resolution
     ix = jnp.clip(jnp.floor(g[0]).astype(jnp.int32) + _NEIGHBOURS[:, 1], 0, w - 1)
     iy = jnp.clip(jnp.floor(g[1]).astype(jnp.int32) + _NEIGHBOURS[:, 0], 0, h - 1)
-    cell = world.nearest[iy, ix].astype(jnp.float32)  # (9, 2) (iy, ix)
-    return jnp.stack([g[0] - jnp.clip(g[0], cell[:, 1], cell[:, 1] + 1.0),
-                      g[1] - jnp.clip(g[1], cell[:, 0], cell[:, 0] + 1.0)], -1)
+    return _offset_from_square(g, world.nearest[iy, ix].astype(jnp.float32))
+
+
+def _offset_from_square(g: jax.Array, cell: jax.Array) -> jax.Array:
+    """(..., 2) offsets (x, y) [cells] to grid point g (2,) from the nearest point of the squares of cells (..., 2)
+    given as (iy, ix); zero inside a square."""
+    return jnp.stack([g[0] - jnp.clip(g[0], cell[..., 1], cell[..., 1] + 1.0),
+                      g[1] - jnp.clip(g[1], cell[..., 0], cell[..., 0] + 1.0)], -1)
 
 
 def obstacle_distance(world: World, xy: jax.Array) -> jax.Array:
@@ -98,4 +103,4 @@ def cell_obstacle_vector(world: World, xy: jax.Array) -> jax.Array:
     g = (xy - world.origin) / world.resolution
     cell = world.nearest[jnp.clip(jnp.floor(g[1]).astype(jnp.int32), 0, h - 1),
                          jnp.clip(jnp.floor(g[0]).astype(jnp.int32), 0, w - 1)].astype(jnp.float32)
-    return jnp.stack([g[0] - jnp.clip(g[0], cell[1], cell[1] + 1.0), g[1] - jnp.clip(g[1], cell[0], cell[0] + 1.0)]) * world.resolution
+    return _offset_from_square(g, cell) * world.resolution
