@@ -140,14 +140,15 @@ def test_inactive_slots_change_nothing():
 
 
 def _facing(env, params, world, gap: float, ped_vel=(0.0, 0.0)):
-    """A state with the robot at (3, 6) heading +x and one pedestrian `gap` [m] ahead of its disc."""
+    """A state with the robot at (3, 6) heading +x and one pedestrian `gap` [m] ahead of its disc, moving at
+    ped_vel and wanting to stand (desired speed 0)."""
     scn = Scenario(pose=jnp.array([3.0, 6.0, 0.0]), goal=jnp.array([9.0, 6.0]), path=jnp.zeros((48, 2)),
                    path_len=jnp.int32(2))
     state, _ = env.reset_to(jax.random.key(0), params, world, scn)
     x = 3.0 + env.cfg.robot_radius + gap + float(params.ped_radius)
     c = state.crowd
     crowd = c._replace(pos=c.pos.at[0].set(jnp.array([x, 6.0])), vel=c.vel.at[0].set(jnp.asarray(ped_vel)),
-                       active=jnp.arange(c.pos.shape[0]) < 1)
+                       speed0=jnp.zeros_like(c.speed0), active=jnp.arange(c.pos.shape[0]) < 1)
     return state._replace(crowd=crowd)
 
 
@@ -227,8 +228,9 @@ def test_a_new_episode_moves_only_the_pedestrians_near_its_start_and_goal():
     avoid = crowd.pos[:2] + 0.2  # a start and a goal right next to pedestrians 0 and 1
     near = np.asarray(jnp.min(jnp.linalg.norm(crowd.pos[:, None] - avoid, axis=-1), axis=-1) < 1.0)
     assert near[:2].all() and not near.all()
-    after = clear_start(jax.random.key(3), crowd, world, avoid, 1.0, p)
+    after = clear_start(jax.random.key(3), crowd, world, avoid, 1.0)
     gap = np.asarray(jnp.min(jnp.linalg.norm(after.pos[:, None] - avoid, axis=-1), axis=-1))
     assert (gap[near] >= 1.0).mean() > 0.5  # one try each: most of the near ones land clear
     assert np.array_equal(np.asarray(after.pos)[~near], np.asarray(crowd.pos)[~near])  # the others walk on
     assert np.array_equal(np.asarray(after.active), np.asarray(crowd.active))
+    assert np.array_equal(np.asarray(after.dst), np.asarray(crowd.dst))  # moved along their own routes

@@ -45,7 +45,7 @@ class EnvConfig:
     w_max: float = 1.0  # [rad/s]
     robot_radius: float = 0.15  # [m]
     n_pedestrians: int = 0  # pedestrian slots (EnvParams.ped_count of them walk)
-    ped_substeps: int = 2  # social force integration steps per control period
+    ped_substeps: int = 1  # social force integration steps per control period
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""

@@ -14,7 +14,7 @@ from autorl_nav.env.state import EnvState, Scenario
 from autorl_nav.env.tasks import path_following, point_to_point
 from autorl_nav.sim.grid import World
 from autorl_nav.sim.lidar import beam_angles, cast_rays, circle_ranges, obstacle_distance
-from autorl_nav.sim.pedestrians import Crowd, SocialForceParams, clear_start, crowd_reset, crowd_step
+from autorl_nav.sim.pedestrians import Crowd, SocialForceParams, clear_start, crowd_reset, crowd_step, sq_norm
 from autorl_nav.sim.robot import clip_action, unicycle_step
 
 _TASKS: dict[str, ModuleType] = {"p2p": point_to_point, "pf": path_following}
@@ -68,7 +68,7 @@ class NavEnv:
         if crowd is None:
             crowd = crowd_reset(key, self.cfg.n_pedestrians, params.ped_count, world, avoid, params.ped_spawn_clear, sfp)
         elif self.cfg.n_pedestrians:
-            crowd = clear_start(key, crowd, world, avoid, params.ped_spawn_clear, sfp)
+            crowd = clear_start(key, crowd, world, avoid, params.ped_spawn_clear)
         return EnvState(
             pose=scenario.pose.astype(jnp.float32),
             velocity=jnp.zeros(2),
@@ -193,5 +193,5 @@ def social_force_params(params: EnvParams) -> SocialForceParams:
 
 def _ped_gap(xy: jax.Array, crowd: Crowd) -> jax.Array:
     """() distance from point xy (2,) to the nearest active pedestrian's disc [m] (inf if none)."""
-    d = jnp.sqrt(jnp.sum((crowd.pos - xy) ** 2, -1)) - crowd.radius
+    d = jnp.sqrt(sq_norm(crowd.pos - xy)) - crowd.radius
     return jnp.min(jnp.where(crowd.active, d, jnp.inf), initial=jnp.inf)

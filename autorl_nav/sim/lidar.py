@@ -54,10 +54,9 @@ def cast_rays(world: World, xy: jax.Array, angles: jax.Array, max_range: float, 
 def circle_ranges(xy: jax.Array, angles: jax.Array, centers: jax.Array, radii: jax.Array, active: jax.Array,
                   max_range: float) -> jax.Array:
     """(N,) range [m] from xy (2,) along angles (N,) to the nearest active circle (M, 2), (M,) [m]; max_range if none."""
-    u = jnp.stack([jnp.cos(angles), jnp.sin(angles)], -1)  # (N, 2)
-    rel = centers - xy  # (M, 2)
-    b = u @ rel.T  # (N, M) distance along the ray to the closest approach
-    c = jnp.sum(rel * rel, -1) - radii**2  # (M,) > 0 outside the circle
+    rx, ry = centers[:, 0] - xy[0], centers[:, 1] - xy[1]  # (M,) each; components apart, no (N, 2) @ (2, M)
+    b = jnp.cos(angles)[:, None] * rx + jnp.sin(angles)[:, None] * ry  # (N, M) distance to the closest approach
+    c = rx * rx + ry * ry - radii**2  # (M,) > 0 outside the circle
     disc = b * b - c
     t = b - jnp.sqrt(jnp.maximum(disc, 0.0))
     hit = active & (disc >= 0) & ((t >= 0) | (c <= 0))

@@ -19,10 +19,12 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from autorl_nav.sim import hash_random
 from autorl_nav.sim.grid import World
 from autorl_nav.sim.lidar import cell_obstacle_vector
 
 _EPS = 1e-6
+_SQRT3 = 3.0**0.5  # uniform noise on [-sqrt 3, sqrt 3] has std 1
 
 
 class SocialForceParams(NamedTuple):
@@ -61,6 +63,16 @@ class Crowd(NamedTuple):
     active: jax.Array  # (M,) bool: this slot walks, is seen and can be hit
 
 
+def sq_norm(v: jax.Array) -> jax.Array:
+    """(...) squared length of v (..., 2); as a sum of two products (XLA CPU reduces a trailing axis of 2 slowly)."""
+    return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]
+
+
+def _dot(a: jax.Array, b: jax.Array) -> jax.Array:
+    """(...) dot products of a, b (..., 2)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+
+
 # --- forces (pure functions of positions and velocities; tests compare them with references) ----------------
 def driving_force(vel: jax.Array, direction: jax.Array, speed0: jax.Array, tau: jax.Array) -> jax.Array:
     """(M, 2) acceleration toward the desired velocity [m/s^2]; vel, direction (M, 2), speed0 (M,)."""
@@ -79,14 +91,17 @@ def ellipse_repulsion(rx, ry, step_b, ex, ey, v0, sigma) -> tuple[jax.Array, jax
 
 
 def view_weight(ex, ey, fx, fy, cos_phi, out_of_view) -> jax.Array:
-    """w(e_a, -f_ab): 1 where the source of f_ab (along -f_ab) is within the view angle of e_a, else c."""
-    seen = -(ex * fx + ey * fy) >= jnp.sqrt(fx * fx + fy * fy) * cos_phi
+    """w(e_a, -f_ab): 1 where the source of f_ab (along -f_ab) is within the view angle of e_a, else c.
+    The test -e.f >= |f| cos(phi) is made on squares (no square root)."""
+    ahead = -(ex * fx + ey * fy)
+    square, bound = ahead * ahead, (fx * fx + fy * fy) * (cos_phi * cos_phi)
+    seen = jnp.where(cos_phi >= 0, (ahead >= 0) & (square >= bound), (ahead >= 0) | (square <= bound))
     return jnp.where(seen, 1.0, out_of_view)
 
 
 def wall_repulsion(r_aB: jax.Array, u0: jax.Array, wall_range: jax.Array) -> jax.Array:
     """(..., 2) -grad U0 exp(-|r_aB| / R) [m/s^2]; r_aB (..., 2) from the nearest wall point to the pedestrian."""
-    d = jnp.sqrt(jnp.sum(r_aB**2, -1) + _EPS**2)
+    d = jnp.sqrt(sq_norm(r_aB) + _EPS**2)
     return (u0 / wall_range * jnp.exp(-d / wall_range) / d)[..., None] * r_aB
 
 
@@ -99,13 +114,13 @@ def social_accelerations(crowd: Crowd, direction: jax.Array, walls: jax.Array, r
     """
     m = crowd.pos.shape[0]
     x, y, dx, dy = crowd.pos[:, 0], crowd.pos[:, 1], direction[:, 0], direction[:, 1]
-    step_b = jnp.sqrt(jnp.sum(crowd.vel**2, -1) + _EPS**2) * p.step_time  # (M,)
+    step_b = jnp.sqrt(sq_norm(crowd.vel) + _EPS**2) * p.step_time  # (M,)
     fx, fy = ellipse_repulsion(x[:, None] - x[None], y[:, None] - y[None], step_b[None], dx[None], dy[None], p.v0,
                                p.sigma)  # (M, M): row a, column b
     pair = crowd.active[:, None] & crowd.active[None, :] & ~jnp.eye(m, dtype=bool)
     w = jnp.where(pair, view_weight(dx[:, None], dy[:, None], fx, fy, p.cos_phi, p.out_of_view), 0.0)
     peds = jnp.stack([jnp.sum(w * fx, 1), jnp.sum(w * fy, 1)], -1)
-    speed_r = jnp.sqrt(jnp.sum(robot_vel**2) + _EPS**2)
+    speed_r = jnp.sqrt(sq_norm(robot_vel) + _EPS**2)
     e_r = robot_vel / speed_r
     rx, ry = ellipse_repulsion(x - robot_xy[0], y - robot_xy[1], speed_r * p.step_time, e_r[0], e_r[1], p.robot_v0,
                                p.robot_sigma)
@@ -129,18 +144,17 @@ def _segment(crowd: Crowd, world: World) -> tuple[jax.Array, jax.Array]:
 def _along(pos: jax.Array, a: jax.Array, b: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Projection of pos (M, 2) on segments a -> b: (M,) fraction t (unclipped), (M,) length [m], (M, 2) unit direction."""
     ab = b - a
-    length = jnp.sqrt(jnp.sum(ab**2, -1) + _EPS**2)
+    length = jnp.sqrt(sq_norm(ab) + _EPS**2)
     u = ab / length[:, None]
-    return jnp.sum((pos - a) * u, -1) / length, length, u
+    return _dot(pos - a, u) / length, length, u
 
 
-def _target(crowd: Crowd, world: World, lookahead: jax.Array) -> jax.Array:
-    """(M, 2) where each pedestrian heads: `lookahead` [m] beyond its projection on the current route segment,
-    but not past the segment's end, so that one pushed off the route steers back to it [m]."""
-    a, b = _segment(crowd, world)
-    t, length, u = _along(crowd.pos, a, b)
-    s = jnp.clip(t, 0.0, 1.0) * length
-    return a + jnp.minimum(s + lookahead, length)[:, None] * u
+def _heading(pos: jax.Array, a: jax.Array, b: jax.Array, lookahead: jax.Array) -> jax.Array:
+    """(M, 2) unit vectors toward `lookahead` [m] beyond each projection on its segment a -> b, but not past the
+    segment's end, so that one pushed off the route steers back to it."""
+    t, length, u = _along(pos, a, b)
+    to = a + jnp.minimum(jnp.clip(t, 0.0, 1.0) * length + lookahead, length)[:, None] * u - pos
+    return to / jnp.sqrt(sq_norm(to) + _EPS**2)[..., None]
 
 
 def _next_node(u: jax.Array, src: jax.Array, back: jax.Array, world: World) -> jax.Array:
@@ -151,14 +165,14 @@ def _next_node(u: jax.Array, src: jax.Array, back: jax.Array, world: World) -> j
     return jnp.where(world.ped_route_len[src, node] > 0, node, back)
 
 
-def _advance_routes(u: jax.Array, crowd: Crowd, world: World, p: SocialForceParams) -> Crowd:
-    """Pass a waypoint once within waypoint_radius of it (the route's end: within lookahead) or beyond it along the
-    segment; at a route's end start a route to a new random node."""
-    a, b = _segment(crowd, world)
+def _advance_routes(u: jax.Array, crowd: Crowd, a: jax.Array, b: jax.Array, world: World,
+                    p: SocialForceParams) -> Crowd:
+    """Pass the waypoint b once within waypoint_radius of it (the route's end: within lookahead) or beyond it along
+    the segment a -> b; at a route's end start a route to a new random node (u (M,) uniform in [0, 1))."""
     t, _, _ = _along(crowd.pos, a, b)
     n = world.ped_route_len[crowd.src, crowd.dst]
     reach = jnp.where(crowd.wp == n - 1, p.lookahead, p.waypoint_radius)
-    near = (jnp.sum((b - crowd.pos) ** 2, -1) < reach**2) | (t >= 1.0)
+    near = (sq_norm(b - crowd.pos) < reach**2) | (t >= 1.0)
     wp = crowd.wp + near.astype(jnp.int32)
     arrived = wp >= n
     fresh = _next_node(u, crowd.dst, crowd.src, world)
@@ -168,29 +182,27 @@ def _advance_routes(u: jax.Array, crowd: Crowd, world: World, p: SocialForcePara
 
 def crowd_step(key: jax.Array, crowd: Crowd, world: World, robot_xy: jax.Array, robot_vel: jax.Array,
                p: SocialForceParams, dt: float, substeps: int) -> Crowd:
-    """The crowd after one control period dt [s] in `substeps` equal sub-steps; the robot (2,), (2,) is held fixed."""
+    """The crowd after one control period dt [s] in `substeps` equal sub-steps; the robot (2,), (2,) is held fixed.
+    The fluctuation is uniform noise of std `fluctuation` per component (hash_random: threefry would cost more
+    than the forces)."""
     h = dt / substeps
     wall_vectors = jax.vmap(lambda xy: cell_obstacle_vector(world, xy))
 
-    def sub(carry: tuple[Crowd, jax.Array], draws: tuple[jax.Array, jax.Array]) -> tuple[tuple[Crowd, jax.Array], None]:
-        (c, walls), (u, noise) = carry, draws
-        c = _advance_routes(u, c, world, p)
-        to = _target(c, world, p.lookahead) - c.pos
-        direction = to / jnp.sqrt(jnp.sum(to**2, -1, keepdims=True) + _EPS**2)
-        acc = sum(social_accelerations(c, direction, walls, robot_xy, robot_vel, p).values())
-        acc = acc + p.fluctuation * noise
+    def sub(carry: tuple[Crowd, jax.Array], u: jax.Array) -> tuple[tuple[Crowd, jax.Array], None]:
+        c, walls = carry
+        a, b = _segment(c, world)
+        acc = sum(social_accelerations(c, _heading(c.pos, a, b, p.lookahead), walls, robot_xy, robot_vel, p).values())
+        acc = acc + p.fluctuation * _SQRT3 * (2.0 * u[:, 1:] - 1.0)
         vel = c.vel + h * acc
-        speed = jnp.sqrt(jnp.sum(vel**2, -1) + _EPS**2)
+        speed = jnp.sqrt(sq_norm(vel) + _EPS**2)
         vel = vel * jnp.minimum(1.0, p.vmax_factor * c.speed0 / speed)[:, None]
         pos = c.pos + h * vel
         moved = wall_vectors(pos)
-        keep = ~c.active | (jnp.sum(moved**2, -1) < p.wall_stop**2)
+        keep = ~c.active | (sq_norm(moved) < p.wall_stop**2)
         c = c._replace(pos=jnp.where(keep[:, None], c.pos, pos), vel=jnp.where(keep[:, None], jnp.zeros_like(vel), vel))
-        return (c, jnp.where(keep[:, None], walls, moved)), None
+        return (_advance_routes(u[:, 0], c, a, b, world, p), jnp.where(keep[:, None], walls, moved)), None
 
-    k_u, k_noise = jax.random.split(key)
-    m = crowd.pos.shape[0]
-    draws = (jax.random.uniform(k_u, (substeps, m)), jax.random.normal(k_noise, (substeps, m, 2)))
+    draws = hash_random.uniform(key, (substeps, crowd.pos.shape[0], 3))
     (crowd, _), _ = jax.lax.scan(sub, (crowd, wall_vectors(crowd.pos)), draws)
     return crowd
 
@@ -208,23 +220,28 @@ def crowd_reset(key: jax.Array, n_slots: int, count: jax.Array, world: World, av
     seg = jnp.clip(jnp.floor(u).astype(jnp.int32), 0, n - 2)
     a, b = _vertex(world, src, dst, seg), _vertex(world, src, dst, seg + 1)
     pos = a + (u - seg)[..., None] * (b - a)
-    gap = jnp.min(jnp.sqrt(jnp.sum((pos[:, :, None] - avoid_xy) ** 2, -1)), axis=-1)  # (tries, M)
+    gap = jnp.min(jnp.sqrt(sq_norm(pos[:, :, None] - avoid_xy)), axis=-1)  # (tries, M)
     pick = jnp.argmax(jnp.concatenate([gap >= clear, jnp.ones((1, n_slots), bool)]), axis=0)
     pick = jnp.minimum(pick, tries - 1)
     take = lambda x: jnp.take_along_axis(x, pick.reshape((1, n_slots) + (1,) * (x.ndim - 2)), axis=0)[0]
     src, dst, pos, wp, a, b = take(src), take(dst), take(pos), take(seg + 1), take(a), take(b)
     speed0 = jnp.maximum(p.speed_mean + p.speed_std * jax.random.normal(k_speed, (n_slots,)), 0.1)
     to = b - a
-    vel = speed0[:, None] * to / jnp.sqrt(jnp.sum(to**2, -1, keepdims=True) + _EPS**2)
+    vel = speed0[:, None] * to / jnp.sqrt(sq_norm(to) + _EPS**2)[..., None]
     return Crowd(pos=pos, vel=vel, speed0=speed0, radius=jnp.full((n_slots,), p.radius), src=src, dst=dst, wp=wp,
                  active=jnp.arange(n_slots) < count)
 
 
-def clear_start(key: jax.Array, crowd: Crowd, world: World, avoid_xy: jax.Array, clear: float,
-                p: SocialForceParams) -> Crowd:
+def clear_start(key: jax.Array, crowd: Crowd, world: World, avoid_xy: jax.Array, clear: jax.Array) -> Crowd:
     """The crowd walking on into a new episode, but with each pedestrian within `clear` [m] of the points avoid_xy
-    (A, 2) moved to a random point of a random route (one try: cheap enough for every autoreset step)."""
-    fresh = crowd_reset(key, crowd.pos.shape[0], jnp.int32(0), world, avoid_xy, clear, p, tries=1)
-    near = jnp.min(jnp.sum((crowd.pos[:, None] - avoid_xy) ** 2, -1), axis=-1) < clear**2
-    moved = jax.tree.map(lambda a, b: jnp.where(near.reshape(near.shape + (1,) * (a.ndim - 1)), a, b), fresh, crowd)
-    return moved._replace(active=crowd.active, radius=crowd.radius, speed0=crowd.speed0)
+    (A, 2) moved to a random point of its own route, facing along it (one try: cheap enough for every autoreset
+    step; one still near after it stays there)."""
+    n = world.ped_route_len[crowd.src, crowd.dst]
+    u = hash_random.uniform(key, crowd.speed0.shape) * (n - 1).astype(jnp.float32)
+    seg = jnp.clip(jnp.floor(u).astype(jnp.int32), 0, n - 2)
+    a, b = _vertex(world, crowd.src, crowd.dst, seg), _vertex(world, crowd.src, crowd.dst, seg + 1)
+    _, _, along = _along(a, a, b)
+    near = (jnp.min(sq_norm(crowd.pos[:, None] - avoid_xy), axis=-1) < clear**2)[:, None]
+    return crowd._replace(pos=jnp.where(near, a + (u - seg)[:, None] * (b - a), crowd.pos),
+                          vel=jnp.where(near, crowd.speed0[:, None] * along, crowd.vel),
+                          wp=jnp.where(near[:, 0], seg + 1, crowd.wp))
