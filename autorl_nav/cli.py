@@ -115,6 +115,44 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_policies(args: argparse.Namespace) -> int:
+    """List every registered policy, then describe each saved policy file given."""
+    from autorl_nav.policies.registry import REGISTRY, make_policy
+
+    print(f"{'name':<14}{'task':<6}{'kind':<11}description")
+    for name, e in REGISTRY.items():
+        print(f"{name:<14}{e.task:<6}{e.kind:<11}{e.description}")
+    for path in args.paths:
+        cfg, _ = make_policy(path)
+        print(f"{path}: a saved {cfg.task} policy, {cfg.obs_dim} inputs ({cfg.history} frames of "
+              f"{cfg.n_beams} beams + {cfg.goal_dim} target values)")
+    return 0
+
+
+def _cmd_bc(args: argparse.Namespace) -> int:
+    """Clone APF on a building: collect teacher transitions, fit the P2P actor, save it and its report."""
+    import dataclasses
+
+    from autorl_nav.env.config import make_config, make_params
+    from autorl_nav.env.world_cache import get_world
+    from autorl_nav.policies.apf import apf_policy
+    from autorl_nav.policies.bc import build_bc
+    from autorl_nav.policies.networks import obs_scale
+    from autorl_nav.policies.saved import save_policy
+    from autorl_nav.train.config import make_train_config
+
+    world = get_world(args.map)
+    cfg = make_config("p2p")
+    widths = make_train_config("p2p").actor_widths
+    layers, report = build_bc(cfg, widths, apf_policy(cfg), make_params("p2p"), world, args.transitions, args.test,
+                              args.seed, args.epochs)
+    meta = {"policy": "bc", "teacher": "apf", "map": args.map, "seed": args.seed, **report._asdict()}
+    path = save_policy(args.out, layers, obs_scale(cfg), [cfg.v_min, -cfg.w_max], [cfg.v_max, cfg.w_max],
+                       dataclasses.asdict(cfg), meta=meta)
+    print(json.dumps({"policy": str(path), **report._asdict()}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(prog="autorl-nav", description=__doc__)
@@ -169,6 +207,17 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--out", help="search directory (default runs/search_<task>_<map>_<time>)")
     se.add_argument("--resume", action="store_true", help="continue the search stored for --out / --storage")
     se.set_defaults(fn=_cmd_search)
+    pol = sub.add_parser("policies", help="list the policies that run by name (baselines, bundled, saved files)")
+    pol.add_argument("paths", nargs="*", help="saved policy files to describe (path.npz / path.json)")
+    pol.set_defaults(fn=_cmd_policies)
+    bc = sub.add_parser("bc", help="behaviour cloning of APF: collect, fit the P2P actor, save it")
+    bc.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    bc.add_argument("--transitions", type=int, default=100_000, help="training transitions")
+    bc.add_argument("--test", type=int, default=10_000, help="held-out test transitions")
+    bc.add_argument("--epochs", type=int, default=300, help="epochs of 20 batches of 512")
+    bc.add_argument("--seed", type=int, default=0)
+    bc.add_argument("--out", default="bc_p2p", help="policy file stem (writes .npz and .json)")
+    bc.set_defaults(fn=_cmd_bc)
     maps = sub.add_parser("maps", help="list the bundled maps")
     maps.set_defaults(fn=_cmd_maps)
     render = sub.add_parser("render", help="write a rendered frame of an environment to a PNG")
@@ -184,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: parse, run, and turn known input errors into a message and exit code 2."""
     args = build_parser().parse_args(argv)
     for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes", "workers", "trials", "generation", "halving",
-                 "rungs"):
+                 "rungs", "transitions", "test", "epochs"):
         if getattr(args, name, None) is not None and getattr(args, name) < 1:
             print(f"autorl-nav: error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2

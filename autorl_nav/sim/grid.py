@@ -173,6 +173,18 @@ def pooled_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.nda
     return verts + np.asarray(geo.origin, np.float32), counts
 
 
+def prm_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(P, V, 2) world-frame guidance paths [m] and (P,) vertex counts from the probabilistic roadmap (cached), for build_world(paths=...)."""
+    from autorl_nav.sim.prm import PRM_VERSION, roadmap_path_pool
+
+    key = ("prm_paths", PRM_VERSION, geo.region.tobytes(), geo.region.shape, geo.resolution, cfg.n_paths,
+           cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices, cfg.seed)
+    verts, counts = _cached(key, lambda: roadmap_path_pool(geo.region, geo.clearance_m, geo.resolution, cfg.n_paths,
+                                                           cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices,
+                                                           cfg.seed))
+    return verts + np.asarray(geo.origin, np.float32), counts
+
+
 def pedestrian_routes(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Q, 2) nodes, (Q, Q, R, 2) routes [m] and (Q, Q) vertex counts for pedestrians (cached)."""
     from autorl_nav.sim.routes import route_map

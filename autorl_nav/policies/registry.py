@@ -1,0 +1,103 @@
+"""Every policy by name: the paper's baselines, the bundled trained ones, and any saved policy file by path.
+
+`make_policy(name_or_path)` returns (EnvConfig, Policy): the config says which task the policy drives and the
+observation it expects, so that evaluation can build the matching env.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import jax.numpy as jnp
+
+from autorl_nav.env.config import EnvConfig, make_config
+from autorl_nav.policies.apf import apf_policy
+from autorl_nav.policies.base import Policy
+from autorl_nav.policies.dwa import dwa_policy
+from autorl_nav.policies.guided import prm_rl
+from autorl_nav.policies.saved import PolicyFileError, load_policy, pair_paths
+
+BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A named policy: its task, what it is, and how to build it."""
+
+    task: str  # "p2p" or "pf"
+    kind: str  # "classical", "learned" or "guided"
+    description: str
+    build: Callable[[], tuple[EnvConfig, Policy]]
+
+
+def saved_policy(path: str | Path, name: str | None = None) -> tuple[EnvConfig, Policy]:
+    """(config, Policy) of a saved actor file (policies/saved.py format), run in JAX."""
+    actor = load_policy(path)
+    fields = {f.name for f in dataclasses.fields(EnvConfig)}
+    try:
+        cfg = EnvConfig(**{k: v for k, v in actor.config.items() if k in fields})
+    except (TypeError, ValueError) as e:
+        raise PolicyFileError(f"{pair_paths(path)[1]}: its config is not a valid EnvConfig ({e})") from None
+    if cfg.obs_dim != actor.obs_dim:
+        raise PolicyFileError(f"{pair_paths(path)[0]}: the actor takes {actor.obs_dim} inputs, its config "
+                              f"observes {cfg.obs_dim}")
+    layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in actor.layers]
+    scale, low, high = (jnp.asarray(a) for a in (actor.obs_scale, actor.action_low, actor.action_high))
+
+    def act(carry, obs, key):
+        x = obs * scale
+        for lay in layers[:-1]:
+            x = jnp.maximum(x @ lay["w"] + lay["b"], 0.0)
+        u = jnp.tanh(x @ layers[-1]["w"] + layers[-1]["b"])
+        return low + (u + 1.0) * 0.5 * (high - low), carry
+    return cfg, Policy(name=name or str(path), init=lambda key: jnp.zeros(()), act=act)
+
+
+def _bundled(file: str, name: str) -> Callable[[], tuple[EnvConfig, Policy]]:
+    """A builder of a policy shipped in policies/bundled/."""
+    return lambda: saved_policy(BUNDLED / file, name)
+
+
+def _prm_rl() -> tuple[EnvConfig, Policy]:
+    """PRM-RL with the bundled hand-tuned P2P DDPG policy, in the default PF config."""
+    p2p_cfg, p2p = saved_policy(BUNDLED / "ddpg_hand_p2p", "ddpg-hand")
+    pf = make_config("pf")
+    return pf, prm_rl(pf, p2p_cfg, p2p)
+
+
+REGISTRY: dict[str, Entry] = {
+    "apf": Entry("p2p", "classical", "artificial potential fields on lidar (Khatib 1986)",
+                 lambda: (make_config("p2p"), apf_policy(make_config("p2p")))),
+    "dwa": Entry("p2p", "classical", "dynamic window approach (Fox, Burgard, Thrun 1997)",
+                 lambda: (make_config("p2p"), dwa_policy(make_config("p2p")))),
+    "bc": Entry("p2p", "learned", "behaviour cloning of APF, the AutoRL P2P actor's network",
+                _bundled("bc_p2p", "bc")),
+    "ddpg-hand": Entry("p2p", "learned", "DDPG, the trainer's defaults (hand-tuned reward), P2P",
+                       _bundled("ddpg_hand_p2p", "ddpg-hand")),
+    "ddpg-hand-pf": Entry("pf", "learned", "DDPG, the trainer's defaults (hand-tuned reward), path following",
+                          _bundled("ddpg_hand_pf", "ddpg-hand-pf")),
+    "prm-apf": Entry("pf", "guided", "APF toward the next waypoint of a PRM guidance path (Chiang et al. 2015)",
+                     lambda: (make_config("pf"), apf_policy(make_config("pf")))),
+    "prm-dwa": Entry("pf", "guided", "DWA toward the next waypoint of a PRM guidance path",
+                     lambda: (make_config("pf"), dwa_policy(make_config("pf")))),
+    "prm-rl": Entry("pf", "guided", "the ddpg-hand P2P policy from waypoint to waypoint (Faust et al. 2018)", _prm_rl),
+}
+
+
+def policy_names() -> list[str]:
+    """Names make_policy knows (besides paths of saved policy files)."""
+    return list(REGISTRY)
+
+
+def make_policy(name_or_path: str | Path) -> tuple[EnvConfig, Policy]:
+    """(config, Policy) of a registered name or of a saved policy file; a clear error for anything else."""
+    if str(name_or_path) in REGISTRY:
+        return REGISTRY[str(name_or_path)].build()
+    npz, js, _ = pair_paths(name_or_path)
+    if npz.exists() or js.exists():
+        return saved_policy(name_or_path)
+    raise ValueError(f"unknown policy {str(name_or_path)!r}: not one of {policy_names()} and no saved policy "
+                     f"file {npz} / {js}")
