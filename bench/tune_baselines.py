@@ -35,10 +35,12 @@ from autorl_nav.policies.dwa import DWA_DEFAULTS, DWAParams, dwa_policy  # noqa:
 MAP, EPISODES, STEPS, TUNE_SEED = "train_gdc3_wing", 100, 500, 4_000_037
 RANGES = {  # name: (low, high, log)
     "apf": {"attract": (0.3, 3.0, True), "repulse": (0.01, 2.0, True), "influence": (0.4, 2.5, False),
-            "turn_gain": (0.5, 3.0, False), "slow_radius": (0.2, 1.5, False), "clearance_slow": (0.1, 1.0, False)},
+            "turn_gain": (0.5, 3.0, False), "slow_radius": (0.2, 1.5, False), "clearance_slow": (0.1, 1.0, False),
+            "vortex": (0.0, 2.0, False)},
     "dwa": {"accel_v": (0.5, 2.5, False), "accel_w": (1.0, 6.0, False), "horizon": (0.8, 3.0, False),
             "heading": (0.1, 2.0, True), "clearance": (0.0, 1.5, False), "velocity": (0.0, 1.0, False),
-            "progress": (0.1, 3.0, True), "clearance_cap": (0.5, 3.0, False), "margin": (0.02, 0.3, False)},
+            "progress": (0.1, 3.0, True), "clearance_cap": (0.5, 3.0, False), "margin": (0.02, 0.3, False),
+            "stuck_speed": (0.0, 0.3, False)},
 }
 METHODS = {"apf": (APF_DEFAULTS, APFParams, apf_policy), "dwa": (DWA_DEFAULTS, DWAParams, dwa_policy)}
 

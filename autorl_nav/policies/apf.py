@@ -3,7 +3,9 @@ Chiang et al. 2015: the attractive target is the next guidance waypoint).
 
 In the robot frame, the attraction is a unit vector toward the target (its strength `attract`); each lidar return closer than `influence` [m] pushes with Khatib's gradient
 `repulse * (1/r - 1/d0) / r^2` along the beam, away from the obstacle, scaled by min(1, d_target / d0)^2 so that
-a target near a wall stays reachable (Ge & Cui 2000). The robot turns toward the net force
+a target near a wall stays reachable (Ge & Cui 2000). A vortex term (De Luca & Oriolo 1994) adds the repulsion
+turned 90 degrees toward the side of the target, so that an obstacle straight ahead of a target is skirted instead
+of stalling the robot where attraction and repulsion cancel (weight 0: Khatib's field). The robot turns toward the net force
 (omega = turn_gain * angle) and drives forward when the force lies ahead (v = v_max cos(angle), slower near the
 target and near obstacles); within `stop_radius` of the target it stands.
 """
@@ -30,11 +32,12 @@ class APFParams(NamedTuple):
     slow_radius: jax.Array  # speed fades inside this distance of the target [m]
     stop_radius: jax.Array  # stand within this distance of the target [m]
     clearance_slow: jax.Array  # speed scales with the nearest return / clearance_slow, up to 1 [m]
+    vortex: jax.Array  # weight of the repulsion turned 90 degrees toward the target's side [1]
 
 
 # Tuned on train_gdc3_wing by bench/tune_baselines.py (docs/baselines.md has the search and its result).
-APF_DEFAULTS = dict(attract=1.0, repulse=0.016, influence=2.46, turn_gain=1.93, slow_radius=0.21, stop_radius=0.1,
-                    clearance_slow=0.80)
+APF_DEFAULTS = dict(attract=1.14, repulse=0.0487, influence=1.81, turn_gain=1.00, slow_radius=1.42, stop_radius=0.1,
+                    clearance_slow=0.429, vortex=0.211)
 
 
 def apf_params(**overrides: float) -> APFParams:
@@ -53,7 +56,9 @@ def apf_force(lidar: jax.Array, angles: jax.Array, target: jax.Array, p: APFPara
     near_goal = jnp.minimum(1.0, target[0] / p.influence) ** 2  # Ge & Cui 2000: obstacles near the goal push less
     push = jnp.where(r < p.influence, near_goal * p.repulse * (1.0 / r - 1.0 / p.influence) / r**2, 0.0)
     repulsion = -jnp.stack([jnp.sum(push * jnp.cos(angles)), jnp.sum(push * jnp.sin(angles))])
-    return attraction + repulsion
+    side = jnp.where(jnp.sin(target[1] - jnp.sum(push * angles) / jnp.maximum(jnp.sum(push), 1e-9)) < 0, -1.0, 1.0)
+    vortex = p.vortex * side * jnp.stack([-repulsion[1], repulsion[0]])  # the repulsion turned 90 deg toward the goal
+    return attraction + repulsion + vortex
 
 
 def apf_action(cfg: EnvConfig, lidar: jax.Array, angles: jax.Array, target: jax.Array, p: APFParams) -> jax.Array:
