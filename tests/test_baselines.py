@@ -166,3 +166,10 @@ def test_bundled_bc_succeeds_within_015_of_apf_in_the_training_building():
         env, params = NavEnv(cfg), make_params("p2p")
         rates[name] = summarize(run_episodes(env, policy, params, world, scenarios(env, params, world, 100), 500)).success
     assert abs(rates["bc"] - rates["apf"]) <= 0.15, rates
+
+
+def test_bc_command_rejects_bad_counts_before_any_work(capsys):
+    from autorl_nav.cli import main
+
+    assert main(["bc", "--transitions", "0"]) == 2
+    assert "--transitions must be >= 1" in capsys.readouterr().err

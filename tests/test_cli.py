@@ -8,7 +8,7 @@ import pytest
 
 from autorl_nav.cli import build_parser, main
 
-SUBCOMMANDS = ["demo", "maps", "render", "search", "train"]
+SUBCOMMANDS = ["bc", "demo", "maps", "policies", "render", "search", "train"]
 
 
 def test_help_lists_every_subcommand(capsys):

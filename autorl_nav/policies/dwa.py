@@ -39,12 +39,12 @@ class DWAParams(NamedTuple):
     clearance_cap: jax.Array  # clearance beyond this counts as this [m]
     margin: jax.Array  # extra gap kept between the disc and a return [m]
     stop_radius: jax.Array  # within this distance of the target the robot brakes to rest [m]
-    stuck_speed: jax.Array  # a best velocity at most this, away from the target, means blocked: rotate [m/s]
+    stuck_speed: jax.Array  # no admissible velocity above this, away from the target, means blocked: rotate [m/s]
 
 
 # Tuned on train_gdc3_wing by bench/tune_baselines.py (docs/baselines.md has the search and its result).
-DWA_DEFAULTS = dict(accel_v=2.50, accel_w=4.88, horizon=2.63, heading=0.218, clearance=0.228, velocity=0.199,
-                    progress=0.435, clearance_cap=1.78, margin=0.0745, stop_radius=0.1, stuck_speed=0.234)
+DWA_DEFAULTS = dict(accel_v=2.02, accel_w=3.49, horizon=1.96, heading=1.05, clearance=0.622, velocity=0.734,
+                    progress=1.12, clearance_cap=2.83, margin=0.0522, stop_radius=0.1, stuck_speed=0.219)
 
 
 def dwa_params(**overrides: float) -> DWAParams:
@@ -104,8 +104,8 @@ def dwa_scores(cfg: EnvConfig, lidar: jax.Array, angles: jax.Array, target: jax.
 
 def dwa_action(cfg: EnvConfig, lidar: jax.Array, angles: jax.Array, target: jax.Array, last: jax.Array,
                p: DWAParams) -> jax.Array:
-    """(2,) the best admissible velocity of the window. When none is admissible, or the best one barely moves
-    (v <= stuck_speed) away from the target, rotate recovery: the slowest forward speed of the window, turning as
+    """(2,) the best admissible velocity of the window. When none is admissible, or none faster than stuck_speed
+    away from the target (blocked), rotate recovery: the slowest forward speed of the window, turning as
     fast as the window allows, on in the direction of the last turn (else toward the target's side); the greedy
     objective alone would face a blocked target for ever."""
     cand, score, admissible = dwa_scores(cfg, lidar, angles, target, last, p)
@@ -113,8 +113,8 @@ def dwa_action(cfg: EnvConfig, lidar: jax.Array, angles: jax.Array, target: jax.
     win = dynamic_window(cfg, last, p)
     turn = jnp.where(jnp.abs(last[1]) > 1e-3, jnp.sign(last[1]), jnp.where(target[1] >= 0, 1.0, -1.0))  # keep turning
     fallback = jnp.stack([jnp.clip(0.0, win[0, 0], win[0, 1]), jnp.where(turn > 0, win[1, 1], win[1, 0])])
-    stalled = (best[0] <= p.stuck_speed) & (target[0] > p.stop_radius + 0.5)
-    act = jnp.where(jnp.any(admissible) & ~stalled, best, fallback)
+    blocked = ~jnp.any(admissible & (cand[:, 0] > p.stuck_speed)) & (target[0] > p.stop_radius + 0.5)
+    act = jnp.where(jnp.any(admissible) & ~blocked, best, fallback)
     stand = (target[0] < p.stop_radius) & (win[0, 0] <= 0.0) & (win[0, 1] >= 0.0)
     return jnp.where(stand, jnp.stack([0.0, jnp.clip(0.0, win[1, 0], win[1, 1])]), act)
 
