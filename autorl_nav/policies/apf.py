@@ -1,13 +1,14 @@
 """Artificial potential fields (Khatib 1986) on lidar clearance, for P2P goals and PF waypoints (path-guided APF,
 Chiang et al. 2015: the attractive target is the next guidance waypoint).
 
-In the robot frame, the attraction is a unit vector toward the target (its strength `attract`); each lidar return closer than `influence` [m] pushes with Khatib's gradient
-`repulse * (1/r - 1/d0) / r^2` along the beam, away from the obstacle, scaled by min(1, d_target / d0)^2 so that
-a target near a wall stays reachable (Ge & Cui 2000). A vortex term (De Luca & Oriolo 1994) adds the repulsion
-turned 90 degrees toward the side of the target, so that an obstacle straight ahead of a target is skirted instead
-of stalling the robot where attraction and repulsion cancel (weight 0: Khatib's field). The robot turns toward the net force
-(omega = turn_gain * angle) and drives forward when the force lies ahead (v = v_max cos(angle), slower near the
-target and near obstacles); within `stop_radius` of the target it stands.
+In the robot frame, the attraction is a unit vector toward the target (strength `attract`). Each lidar return
+closer than `influence` (d0) [m] pushes with Khatib's gradient `repulse * (1/r - 1/d0) / r^2` along its beam,
+away from the obstacle, scaled by min(1, d_target / d0)^2 so that a target near a wall stays reachable (Ge & Cui
+2000). A vortex term (De Luca & Oriolo 1994) adds the repulsion turned 90 degrees toward the target's side, so
+that an obstacle straight ahead is skirted instead of stalling the robot where attraction and repulsion cancel
+(weight 0: Khatib's field). The robot turns toward the net force (omega = turn_gain * angle) and drives forward
+when the force lies ahead (v = v_max cos(angle), slower near the target and near obstacles); within
+`stop_radius` of the target it stands.
 """
 
 from __future__ import annotations
@@ -56,8 +57,9 @@ def apf_force(lidar: jax.Array, angles: jax.Array, target: jax.Array, p: APFPara
     near_goal = jnp.minimum(1.0, target[0] / p.influence) ** 2  # Ge & Cui 2000: obstacles near the goal push less
     push = jnp.where(r < p.influence, near_goal * p.repulse * (1.0 / r - 1.0 / p.influence) / r**2, 0.0)
     repulsion = -jnp.stack([jnp.sum(push * jnp.cos(angles)), jnp.sum(push * jnp.sin(angles))])
-    side = jnp.where(jnp.sin(target[1] - jnp.sum(push * angles) / jnp.maximum(jnp.sum(push), 1e-9)) < 0, -1.0, 1.0)
-    vortex = p.vortex * side * jnp.stack([-repulsion[1], repulsion[0]])  # the repulsion turned 90 deg toward the goal
+    obstacle = jnp.sum(push * angles) / jnp.maximum(jnp.sum(push), 1e-9)  # mean bearing of what pushes [rad]
+    side = jnp.where(jnp.sin(target[1] - obstacle) < 0, -1.0, 1.0)  # the target lies left (+1) or right of it
+    vortex = p.vortex * side * jnp.stack([-repulsion[1], repulsion[0]])  # the repulsion turned 90 deg that way
     return attraction + repulsion + vortex
 
 

@@ -1,15 +1,18 @@
 """The dynamic window approach (Fox, Burgard, Thrun 1997) on lidar returns, for P2P goals and PF waypoints.
 
 Each control step: the dynamic window is the set of (v, omega) reachable from the last command within one period
-under the acceleration limits, intersected with the robot's bounds; a grid of n_v x n_w velocities in it is
-simulated as arcs over `horizon` seconds (robot frame). A velocity's dist is how far its arc runs before the robot's
-disc (plus a margin) meets a lidar return (at most `clearance_cap`); it is admissible when the robot can brake
-within it: |v| dt + v^2 / (2 accel_v) <= dist (Fox's v <= sqrt(2 dist accel_v), plus the step it takes before
-braking starts). The chosen velocity maximizes
-heading * (1 - |bearing of the target from the arc's end| / pi) + clearance * min(gap, cap) / cap (gap: the
-closest the disc comes to a return along the arc) + velocity * v / v_max + progress * (how much closer the arc's end is to the target) / (v_max * horizon), with
-the terms' weights as params. The progress term (not in Fox et al., whose targets were far) makes the robot slow
-down onto a near target instead of circling it; within `stop_radius` it brakes to rest. The carry is the last command (the robot's own velocity estimate).
+under the acceleration limits, intersected with the robot's bounds (v >= 0: the 220 degree lidar cannot see
+behind); a grid of n_v x n_w velocities in it is simulated as arcs over `horizon` seconds (robot frame). A
+velocity's dist is how far its arc runs before the robot's disc (plus a margin) meets a lidar return (at most
+`clearance_cap`); it is admissible when the robot can brake within it: |v| dt + v^2 / (2 accel_v) <= dist
+(Fox's v <= sqrt(2 dist accel_v), plus the step it takes before braking starts). The chosen velocity maximizes
+
+    heading * (1 - |bearing of the target from the arc's end| / pi) + clearance * min(gap, cap) / cap
+    + velocity * v / v_max + progress * (how much closer the arc's end is to the target) / (v_max * horizon)
+
+with gap the closest the disc comes to a return along the arc. The progress term (not in Fox et al., whose
+targets were far) makes the robot slow down onto a near target instead of circling it; within `stop_radius` it
+brakes to rest; when blocked it rotates (dwa_action). The carry is the last command (its velocity estimate).
 """
 
 from __future__ import annotations
@@ -94,11 +97,10 @@ def dwa_scores(cfg: EnvConfig, lidar: jax.Array, angles: jax.Array, target: jax.
     admissible = (dist > 0) & (jnp.abs(v) * cfg.dt + v * v / (2.0 * p.accel_v) <= dist)  # brakes in time
     tx, ty = target[0] * jnp.cos(target[1]), target[0] * jnp.sin(target[1])
     to_target = jnp.arctan2(ty - y[:, -1], tx - x[:, -1]) - end_heading
-    heading = 1.0 - jnp.abs(jnp.angle(jnp.exp(1j * to_target))) / jnp.pi
+    heading = 1.0 - jnp.abs(jnp.arctan2(jnp.sin(to_target), jnp.cos(to_target))) / jnp.pi
     progress = (target[0] - jnp.hypot(tx - x[:, -1], ty - y[:, -1])) / (cfg.v_max * p.horizon)
     score = (p.heading * heading + p.clearance * jnp.clip(gap, 0.0, p.clearance_cap) / p.clearance_cap
-             + p.velocity * v / cfg.v_max
-             + p.progress * progress)
+             + p.velocity * v / cfg.v_max + p.progress * progress)
     return jnp.stack([v, w], -1), jnp.where(admissible, score, -jnp.inf), admissible
 
 

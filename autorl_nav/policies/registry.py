@@ -18,6 +18,7 @@ from autorl_nav.policies.apf import apf_policy
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.dwa import dwa_policy
 from autorl_nav.policies.guided import prm_rl
+from autorl_nav.policies.networks import actor_apply, to_env_action
 from autorl_nav.policies.saved import PolicyFileError, load_policy, pair_paths
 
 BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
@@ -47,12 +48,7 @@ def saved_policy(path: str | Path, name: str | None = None) -> tuple[EnvConfig, 
     layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in actor.layers]
     scale, low, high = (jnp.asarray(a) for a in (actor.obs_scale, actor.action_low, actor.action_high))
 
-    def act(carry, obs, key):
-        x = obs * scale
-        for lay in layers[:-1]:
-            x = jnp.maximum(x @ lay["w"] + lay["b"], 0.0)
-        u = jnp.tanh(x @ layers[-1]["w"] + layers[-1]["b"])
-        return low + (u + 1.0) * 0.5 * (high - low), carry
+    act = lambda carry, obs, key: (to_env_action(actor_apply(layers, obs, scale), low, high), carry)
     return cfg, Policy(name=name or str(path), init=lambda key: jnp.zeros(()), act=act)
 
 
