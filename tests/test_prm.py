@@ -212,3 +212,15 @@ def test_prm_paths_are_world_frame_cached_and_build_a_world(tmp_path, monkeypatc
     world = build_world(occ, cfg, paths=(verts, counts))
     np.testing.assert_array_equal(np.asarray(world.paths), verts)
     np.testing.assert_array_equal(np.asarray(world.path_lengths), counts)
+
+
+def test_world_config_picks_the_prm_for_the_path_pool(tmp_path, monkeypatch):
+    monkeypatch.setenv("AUTORL_NAV_CACHE", str(tmp_path))
+    occ = empty_room(8.0, 6.0)
+    cfg = WorldConfig(n_paths=8, path_min_m=2.0, path_max_m=5.0, max_path_vertices=8, path_planner="prm")
+    world = build_world(occ, cfg)
+    verts, counts = prm_paths(map_geometry(occ, cfg.robot_radius), cfg)
+    np.testing.assert_array_equal(np.asarray(world.paths), verts)
+    np.testing.assert_array_equal(np.asarray(world.path_lengths), counts)
+    with pytest.raises(ValueError, match="WorldConfig.path_planner"):
+        WorldConfig(path_planner="rrt")

@@ -31,6 +31,7 @@ class WorldConfig:
     path_max_m: float = 20.0  # [m]
     max_path_vertices: int = 48  # padded vertex count of a pooled path
     seed: int = 0  # seed of the path pool
+    path_planner: str = "grid"  # the path pool's planner: "grid" (Dijkstra on cells) or "prm" (sim/prm.py)
     ped_nodes: int = 16  # pedestrian route nodes (routes between every pair)
     ped_route_vertices: int = 48  # padded vertex count of a pedestrian route
 
@@ -45,6 +46,7 @@ class WorldConfig:
             "max_path_vertices": self.max_path_vertices >= 2,
             "ped_nodes": self.ped_nodes >= 2,
             "ped_route_vertices": self.ped_route_vertices >= 2,
+            "path_planner": self.path_planner in ("grid", "prm"),
         }
         for name, ok in checks.items():
             if not ok:
@@ -117,7 +119,7 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
         lambda: sector_distance_fields(geo.occupied, iso, cfg.sectors, cfg.sector_reach_cells),
     )
     if paths is None:
-        paths = pooled_paths(geo, cfg)
+        paths = prm_paths(geo, cfg) if cfg.path_planner == "prm" else pooled_paths(geo, cfg)
     verts, counts = paths
     nodes, routes, route_len = pedestrian_routes(geo, cfg)
     free = np.flatnonzero(geo.region.ravel()).astype(np.int32)
