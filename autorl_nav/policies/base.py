@@ -21,4 +21,3 @@ def latest_frame(cfg: EnvConfig, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(lidar (n_beams,) [m], goal observation (goal_dim,)) of the newest frame of a flat observation."""
     frame = obs[-cfg.frame_dim:]
     return frame[: cfg.n_beams], frame[cfg.n_beams:]
-

@@ -207,6 +207,17 @@ def crowd_step(key: jax.Array, crowd: Crowd, world: World, robot_xy: jax.Array, 
     return crowd
 
 
+def _point_on_route(world: World, src: jax.Array, dst: jax.Array, u: jax.Array) -> tuple[jax.Array, jax.Array,
+                                                                                          jax.Array]:
+    """The point at fraction u in [0, 1) of the vertices of routes src -> dst (...): (..., 2) position [m],
+    (...) int32 index of its next waypoint, (..., 2) unit direction of its segment."""
+    s = u * (world.ped_route_len[src, dst] - 1).astype(jnp.float32)
+    seg = jnp.clip(jnp.floor(s).astype(jnp.int32), 0, world.ped_route_len[src, dst] - 2)
+    a, b = _vertex(world, src, dst, seg), _vertex(world, src, dst, seg + 1)
+    to = b - a
+    return a + (s - seg)[..., None] * to, seg + 1, to / jnp.sqrt(sq_norm(to) + _EPS**2)[..., None]
+
+
 def crowd_reset(key: jax.Array, n_slots: int, count: jax.Array, world: World, avoid_xy: jax.Array,
                 clear: float, p: SocialForceParams, tries: int = 8) -> Crowd:
     """A crowd of `count` active pedestrians (of n_slots) spread along random routes, each at least `clear` [m]
@@ -215,33 +226,23 @@ def crowd_reset(key: jax.Array, n_slots: int, count: jax.Array, world: World, av
     n_nodes = world.ped_nodes.shape[0]
     src = jax.random.randint(k_src, (tries, n_slots), 0, n_nodes)
     dst = _next_node(jax.random.uniform(k_dst, (tries, n_slots)), src, src, world)
-    n = world.ped_route_len[src, dst]  # (tries, M) >= 2
-    u = jax.random.uniform(k_pos, (tries, n_slots)) * (n - 1).astype(jnp.float32)
-    seg = jnp.clip(jnp.floor(u).astype(jnp.int32), 0, n - 2)
-    a, b = _vertex(world, src, dst, seg), _vertex(world, src, dst, seg + 1)
-    pos = a + (u - seg)[..., None] * (b - a)
+    pos, wp, direction = _point_on_route(world, src, dst, jax.random.uniform(k_pos, (tries, n_slots)))
     gap = jnp.min(jnp.sqrt(sq_norm(pos[:, :, None] - avoid_xy)), axis=-1)  # (tries, M)
     pick = jnp.argmax(jnp.concatenate([gap >= clear, jnp.ones((1, n_slots), bool)]), axis=0)
     pick = jnp.minimum(pick, tries - 1)
     take = lambda x: jnp.take_along_axis(x, pick.reshape((1, n_slots) + (1,) * (x.ndim - 2)), axis=0)[0]
-    src, dst, pos, wp, a, b = take(src), take(dst), take(pos), take(seg + 1), take(a), take(b)
+    src, dst, pos, wp, direction = take(src), take(dst), take(pos), take(wp), take(direction)
     speed0 = jnp.maximum(p.speed_mean + p.speed_std * jax.random.normal(k_speed, (n_slots,)), 0.1)
-    to = b - a
-    vel = speed0[:, None] * to / jnp.sqrt(sq_norm(to) + _EPS**2)[..., None]
-    return Crowd(pos=pos, vel=vel, speed0=speed0, radius=jnp.full((n_slots,), p.radius), src=src, dst=dst, wp=wp,
-                 active=jnp.arange(n_slots) < count)
+    return Crowd(pos=pos, vel=speed0[:, None] * direction, speed0=speed0, radius=jnp.full((n_slots,), p.radius),
+                 src=src, dst=dst, wp=wp, active=jnp.arange(n_slots) < count)
 
 
 def clear_start(key: jax.Array, crowd: Crowd, world: World, avoid_xy: jax.Array, clear: jax.Array) -> Crowd:
     """The crowd walking on into a new episode, but with each pedestrian within `clear` [m] of the points avoid_xy
     (A, 2) moved to a random point of its own route, facing along it (one try: cheap enough for every autoreset
     step; one still near after it stays there)."""
-    n = world.ped_route_len[crowd.src, crowd.dst]
-    u = hash_random.uniform(key, crowd.speed0.shape) * (n - 1).astype(jnp.float32)
-    seg = jnp.clip(jnp.floor(u).astype(jnp.int32), 0, n - 2)
-    a, b = _vertex(world, crowd.src, crowd.dst, seg), _vertex(world, crowd.src, crowd.dst, seg + 1)
-    _, _, along = _along(a, a, b)
+    pos, wp, direction = _point_on_route(world, crowd.src, crowd.dst, hash_random.uniform(key, crowd.speed0.shape))
     near = (jnp.min(sq_norm(crowd.pos[:, None] - avoid_xy), axis=-1) < clear**2)[:, None]
-    return crowd._replace(pos=jnp.where(near, a + (u - seg)[:, None] * (b - a), crowd.pos),
-                          vel=jnp.where(near, crowd.speed0[:, None] * along, crowd.vel),
-                          wp=jnp.where(near[:, 0], seg + 1, crowd.wp))
+    return crowd._replace(pos=jnp.where(near, pos, crowd.pos), vel=jnp.where(near, crowd.speed0[:, None] * direction,
+                                                                             crowd.vel),
+                          wp=jnp.where(near[:, 0], wp, crowd.wp))

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 from autorl_nav.env.config import EnvParams, eval_params
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.state import Scenario
+from autorl_nav.eval.episodes import scenarios
 from autorl_nav.eval.rollout import rollout
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.networks import actor_apply, obs_scale, to_env_action
@@ -40,9 +41,7 @@ def actor_policy(cfg: TrainConfig, actor: list) -> Policy:
 
 def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World, seed: int = EVAL_SEED) -> Scenario:
     """(n, ...) the fixed evaluation episodes, from a held-out seed."""
-    env = NavEnv(cfg.env)
-    keys = jax.random.split(jax.random.key(seed), cfg.eval_episodes)
-    return jax.vmap(env.sample_scenario, in_axes=(0, None, None))(keys, params, world)
+    return scenarios(NavEnv(cfg.env), params, world, cfg.eval_episodes, seed)
 
 
 def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, scenarios: Scenario,
