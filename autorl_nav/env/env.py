@@ -31,6 +31,8 @@ class StepInfo(NamedTuple):
     objective: jax.Array  # () float32 true objective so far (P2P: success indicator, PF: waypoint fraction)
     success: jax.Array  # () bool: evaluation success so far, without collision
     clearance: jax.Array  # () gap between the robot's disc and the nearest wall or pedestrian [m]
+    wall_clearance: jax.Array  # () gap between the robot's disc and the nearest wall [m]
+    ped_clearance: jax.Array  # () gap between the robot's disc and the nearest active pedestrian [m] (inf if none)
 
 
 class NavEnv:
@@ -120,8 +122,9 @@ class NavEnv:
         hit = wall_hit | ped_hit
         pose = jnp.where(hit, state.pose, pose)  # a colliding move is not executed
         velocity = jnp.where(hit, jnp.zeros(2), executed)
-        gap = jnp.maximum(jnp.minimum(obstacle_distance(world, pose[:2]), _ped_gap(pose[:2], crowd))
-                          - cfg.robot_radius, 0.0)
+        wall_gap = jnp.maximum(obstacle_distance(world, pose[:2]) - cfg.robot_radius, 0.0)
+        ped_gap = jnp.maximum(_ped_gap(pose[:2], crowd) - cfg.robot_radius, 0.0)
+        gap = jnp.minimum(wall_gap, ped_gap)
         task, terms, goal, objective, success = self.task.update(cfg, params, state.task, pose, act, gap, hit)
         reward = jnp.dot(params.reward, jnp.stack([terms[k] for k in self.terms]))
         collided = state.collided | hit
@@ -129,7 +132,7 @@ class NavEnv:
         terminated = goal | (hit & params.collision_ends_episode)
         truncated = (t >= params.max_steps) & ~terminated
         info = StepInfo(terms=terms, collision=hit, wall_collision=wall_hit, ped_collision=ped_hit, goal_reached=goal, objective=objective,
-                        success=success & ~collided, clearance=gap)
+                        success=success & ~collided, clearance=gap, wall_clearance=wall_gap, ped_clearance=ped_gap)
         state = state._replace(pose=pose, velocity=velocity, task=task, crowd=crowd, t=t, collided=collided,
                                done=terminated | truncated)
         return state, reward, terminated, truncated, info

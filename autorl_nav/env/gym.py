@@ -31,12 +31,13 @@ def _spaces(env: NavEnv, world) -> tuple[gym.spaces.Box, gym.spaces.Box]:
 
 def _info_dict(info: StepInfo) -> dict[str, Any]:
     """StepInfo as NumPy values: reward/<term>, collision (wall_collision, ped_collision), goal_reached, objective,
-    is_success, clearance."""
+    is_success, clearance (wall_clearance, ped_clearance)."""
     out = {f"reward/{k}": np.asarray(v) for k, v in info.terms.items()}
     out.update(collision=np.asarray(info.collision), wall_collision=np.asarray(info.wall_collision),
                ped_collision=np.asarray(info.ped_collision), goal_reached=np.asarray(info.goal_reached),
                objective=np.asarray(info.objective), is_success=np.asarray(info.success),
-               clearance=np.asarray(info.clearance))
+               clearance=np.asarray(info.clearance), wall_clearance=np.asarray(info.wall_clearance),
+               ped_clearance=np.asarray(info.ped_clearance))
     return out
 
 

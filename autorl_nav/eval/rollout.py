@@ -23,10 +23,14 @@ class Trajectory(NamedTuple):
     alive: jax.Array  # (n_steps,) bool: the step happened inside the episode
     terms: dict  # name -> (n_steps,) unweighted reward terms
     collision: jax.Array  # (n_steps,) bool
+    wall_clearance: jax.Array  # (n_steps,) gap from the robot's disc to the nearest wall after each step [m]
+    ped_clearance: jax.Array  # (n_steps,) ... to the nearest pedestrian [m] (inf if none); both inf after the end
     objective: jax.Array  # () true objective at the end
     success: jax.Array  # () bool
     terminated: jax.Array  # () bool: ended by goal or collision (not by the time limit)
     length: jax.Array  # () int32 steps taken
+    wall_collision: jax.Array  # () bool: a step inside the episode hit a wall
+    ped_collision: jax.Array  # () bool: ... a pedestrian
 
 
 def rollout(env: NavEnv, policy: Policy, params: EnvParams, world: World, scenario: Scenario, key: jax.Array,
@@ -55,12 +59,16 @@ def rollout(env: NavEnv, policy: Policy, params: EnvParams, world: World, scenar
                     objective=jnp.where(alive, info.objective, c.objective),
                     success=jnp.where(alive, info.success, c.success))
         out = (nxt.state.pose, action, jnp.where(alive, reward, 0.0), alive,
-               jax.tree.map(lambda v: jnp.where(alive, v, 0.0), info.terms), info.collision & alive)
+               jax.tree.map(lambda v: jnp.where(alive, v, 0.0), info.terms), info.collision & alive,
+               info.wall_collision & alive, info.ped_collision & alive,
+               jnp.where(alive, info.wall_clearance, jnp.inf), jnp.where(alive, info.ped_clearance, jnp.inf))
         return nxt, out
 
     init = Carry(state=state, obs=obs, pcarry=policy.init(k_pol), ended=jnp.bool_(False), term=jnp.bool_(False),
                  objective=jnp.float32(0.0), success=jnp.bool_(False))
-    last, (poses, actions, rewards, alive, terms, collision) = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
+    last, out = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
+    poses, actions, rewards, alive, terms, collision, wall_hit, ped_hit, wall_gap, ped_gap = out
     return Trajectory(poses=jnp.concatenate([state.pose[None], poses]), actions=actions, rewards=rewards, alive=alive,
-                      terms=terms, collision=collision, objective=last.objective, success=last.success,
-                      terminated=last.term, length=alive.sum().astype(jnp.int32))
+                      terms=terms, collision=collision, wall_clearance=wall_gap, ped_clearance=ped_gap,
+                      objective=last.objective, success=last.success, terminated=last.term,
+                      length=alive.sum().astype(jnp.int32), wall_collision=wall_hit.any(), ped_collision=ped_hit.any())
