@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+TRAINING_MAP = "train_gdc3_wing"  # the bundled training building; the others are evaluation buildings
+
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     """Run the quick-start demo and print its summary."""
@@ -153,12 +155,35 @@ def _cmd_bc(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    """Evaluate policies on the sweeps' cells (resuming what DIR already has), then write the report."""
+    from autorl_nav.eval.episodes import EPISODE_SEED
+    from autorl_nav.eval.evaluate import evaluation
+    from autorl_nav.eval.report import write_report
+    from autorl_nav.sim.maps import bundled_map_names
+
+    maps = args.maps or [m for m in bundled_map_names() if m != TRAINING_MAP]
+    seed = EPISODE_SEED if args.seed is None else args.seed
+    ev = evaluation(args.policies, maps, args.sweep or ["buildings"], args.episodes, args.out, task=args.task, seed=seed)
+    ev.run()
+    print(f"results: {Path(args.out) / 'results.csv'}\nreport: {write_report(args.out)}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    """Write DIR/report.md and report.html from a stored evaluation."""
+    from autorl_nav.eval.report import write_report
+
+    print(write_report(args.dir))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(prog="autorl-nav", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="random vs straight-to-goal policy in a building, with a trajectory picture")
-    demo.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    demo.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     demo.add_argument("--task", choices=("p2p", "pf"), default="p2p")
     demo.add_argument("--episodes", type=int, default=6)
     demo.add_argument("--seed", type=int, default=0)
@@ -166,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(fn=_cmd_demo)
     tr = sub.add_parser("train", help="train DDPG agents (one per seed) and write a run directory")
     tr.add_argument("--task", choices=("p2p", "pf"), default="p2p")
-    tr.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    tr.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     tr.add_argument("--preset", choices=("default", "paper"), default="default", help="reward and shaping preset")
     tr.add_argument("--steps", type=int, default=400_000, help="env steps per agent")
     tr.add_argument("--seeds", type=int, default=3, help="agents trained side by side, seeds seed..seed+N-1")
@@ -183,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.set_defaults(fn=_cmd_train)
     se = sub.add_parser("search", help="AutoRL: search the reward (phase 1), then the network widths (phase 2)")
     se.add_argument("--task", choices=("p2p", "pf"), default="p2p")
-    se.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    se.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     se.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
                     help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster)")
     se.add_argument("--storage", help="Optuna storage URL (default: sqlite file study.db in --out)")
@@ -211,17 +236,36 @@ def build_parser() -> argparse.ArgumentParser:
     pol.add_argument("paths", nargs="*", help="saved policy files to describe (path.npz / path.json)")
     pol.set_defaults(fn=_cmd_policies)
     bc = sub.add_parser("bc", help="behaviour cloning of APF: collect, fit the P2P actor, save it")
-    bc.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    bc.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     bc.add_argument("--transitions", type=int, default=100_000, help="training transitions")
     bc.add_argument("--test", type=int, default=10_000, help="held-out test transitions")
     bc.add_argument("--epochs", type=int, default=300, help="epochs of 20 batches of 512")
     bc.add_argument("--seed", type=int, default=0)
     bc.add_argument("--out", default="bc_p2p", help="policy file stem (writes .npz and .json)")
     bc.set_defaults(fn=_cmd_bc)
+    ev = sub.add_parser("evaluate", help="the paper's evaluation: policies x buildings x sweeps, a results table, "
+                                          "figures and a report")
+    ev.add_argument("--policies", nargs="+", required=True,
+                    help="registry names (autorl-nav policies), saved policy files, or autorl:RUN_DIR (a search's "
+                         "best policy)")
+    ev.add_argument("--task", choices=["p2p", "pf"], help="refuse policies of the other task (default: each "
+                                                           "policy runs its own task's episodes)")
+    ev.add_argument("--map", "--maps", dest="maps", action="extend", nargs="+",
+                    help="bundled map names or ROS map YAML paths (default: the bundled evaluation buildings)")
+    ev.add_argument("--sweep", action="extend", nargs="+", choices=["buildings", "pedestrians", "length", "noise", "all"],
+                    help="what to vary (default: buildings)")
+    ev.add_argument("--episodes", type=int, default=100, help="episodes per cell (the same ones for every policy)")
+    ev.add_argument("--seed", type=int, help="root of the episodes, the noise and the crowds (default: the held-out "
+                                             "evaluation seed, which training never uses)")
+    ev.add_argument("--out", required=True, help="results directory; an existing one is resumed")
+    ev.set_defaults(fn=_cmd_evaluate)
+    rep = sub.add_parser("report", help="write report.md and report.html of an evaluation directory")
+    rep.add_argument("dir")
+    rep.set_defaults(fn=_cmd_report)
     maps = sub.add_parser("maps", help="list the bundled maps")
     maps.set_defaults(fn=_cmd_maps)
     render = sub.add_parser("render", help="write a rendered frame of an environment to a PNG")
-    render.add_argument("--map", default="train_gdc3_wing", help="bundled map name or ROS map YAML path")
+    render.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     render.add_argument("--task", choices=("p2p", "pf"), default="p2p")
     render.add_argument("--seed", type=int, default=0)
     render.add_argument("--out", default="frame.png")

@@ -23,7 +23,6 @@ from autorl_nav.eval.metrics import episode_metrics
 from autorl_nav.eval.results import COLUMNS, ResultsDir, write_table
 from autorl_nav.eval.rollout import Trajectory, rollout
 from autorl_nav.eval.scenario_sets import EpisodeSet, ScenarioError, episode_set, limit_steps
-from autorl_nav.eval.stats import aggregate
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.registry import make_policy
 from autorl_nav.sim.maps import load_map
@@ -130,7 +129,7 @@ class Evaluation:
         return rows, traj, eset
 
     def run(self, progress: bool = True) -> ResultsDir:
-        """Evaluate every missing block, then write results.csv and aggregates.csv."""
+        """Evaluate every missing block, then write results.csv (the report adds aggregates and figures)."""
         for b in dict.fromkeys(c.building for c in self.cells):
             load_map(b)  # a missing or malformed map fails before any work
         cells, skipped = self.plan()
@@ -138,6 +137,7 @@ class Evaluation:
         self.results.open({"episodes": self.episodes, "seed": self.seed, "trajectories": self.trajectories,
                            "policies": {e.label: e.spec for e in self.entrants},
                            "runs": {e.label: e.run_dir for e in self.entrants if e.run_dir},
+                           "buildings": {building_label(c.building): c.building for c in self.cells},
                            "cells": [c.id for c in cells], "skipped": skipped})
         todo = [(e, c) for e, c in jobs if not self.results.has_block(e.label, c.id, self.episodes)]
         bar = tqdm(total=len(todo) * self.episodes, unit="ep", desc="evaluate", disable=not progress,
@@ -153,10 +153,7 @@ class Evaluation:
                                      np.asarray(traj.length[:k]), eset.paths[:k])
             bar.update(self.episodes)
         bar.close()
-        rows = self.results.rows()
-        write_table(self.results.root / "results.csv", rows, COLUMNS)
-        aggregates = aggregate(rows)
-        write_table(self.results.root / "aggregates.csv", aggregates, list(aggregates[0]) if aggregates else [])
+        write_table(self.results.root / "results.csv", self.results.rows(), COLUMNS)
         return self.results
 
 

@@ -113,6 +113,8 @@ class ResultsDir:
                                        f"{request.get(key)}: resume with the same value or use a new --out")
             m["request"]["policies"] = {**m["request"]["policies"], **request["policies"]}
             m["request"]["cells"] = list(dict.fromkeys(m["request"]["cells"] + request["cells"]))
+            m["request"]["runs"] = {**m["request"].get("runs", {}), **request.get("runs", {})}
+            m["request"]["buildings"] = {**m["request"].get("buildings", {}), **request.get("buildings", {})}
             m["skipped"] = {**m.get("skipped", {}), **request.get("skipped", {})}
         else:
             m = {"format": FORMAT, "format_version": FORMAT_VERSION, **provenance(), "request": request,
