@@ -136,6 +136,7 @@ class Evaluation:
         jobs = [(e, c) for c in cells for e in self.entrants if e.cfg.task == c.task]
         self.results.open({"episodes": self.episodes, "seed": self.seed, "trajectories": self.trajectories,
                            "policies": {e.label: e.spec for e in self.entrants},
+                           "configs": {e.label: dataclasses.asdict(e.cfg) for e in self.entrants},
                            "runs": {e.label: e.run_dir for e in self.entrants if e.run_dir},
                            "buildings": {building_label(c.building): c.building for c in self.cells},
                            "cells": [c.id for c in cells], "skipped": skipped})

@@ -111,10 +111,9 @@ class ResultsDir:
                 if m["request"].get(key) != request.get(key):
                     raise ResultsError(f"{self.root} was evaluated with {key}={m['request'].get(key)}, not "
                                        f"{request.get(key)}: resume with the same value or use a new --out")
-            m["request"]["policies"] = {**m["request"]["policies"], **request["policies"]}
+            for key in ("policies", "configs", "runs", "buildings"):
+                m["request"][key] = {**m["request"].get(key, {}), **request.get(key, {})}
             m["request"]["cells"] = list(dict.fromkeys(m["request"]["cells"] + request["cells"]))
-            m["request"]["runs"] = {**m["request"].get("runs", {}), **request.get("runs", {})}
-            m["request"]["buildings"] = {**m["request"].get("buildings", {}), **request.get("buildings", {})}
             m["skipped"] = {**m.get("skipped", {}), **request.get("skipped", {})}
         else:
             m = {"format": FORMAT, "format_version": FORMAT_VERSION, **provenance(), "request": request,
@@ -138,7 +137,11 @@ class ResultsDir:
         """Store one block and its sample trajectories (poses (k, T + 1, 3), lengths (k,), paths k x (V, 2))."""
         path = self.trajectory_path(policy, cell_id)
         arrays = {"poses": poses, "lengths": lengths, **{f"path_{i}": p for i, p in enumerate(paths)}}
-        _replace(path, lambda tmp: np.savez_compressed(open(tmp, "wb"), **arrays))
+        def save(tmp: Path) -> None:
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, **arrays)
+
+        _replace(path, save)
         write_table(self.block_path(policy, cell_id), rows, COLUMNS)
 
     def rows(self) -> list[dict]:
