@@ -35,6 +35,11 @@ def _rate(rows: list[dict]) -> tuple[float, float, float]:
     return k / len(rows), lo, hi
 
 
+def _of(rows: list[dict], sweep: str, task: str) -> list[dict]:
+    """The rows of one sweep and task."""
+    return [r for r in rows if r["sweep"] == sweep and r["task"] == task]
+
+
 def _policies(rows: list[dict]) -> list[str]:
     return list(dict.fromkeys(r["policy"] for r in rows))
 
@@ -58,6 +63,14 @@ def _lines(ax, rows: list[dict], x_of, xs: list, x_labels: list[str] | None = No
     ax.grid(alpha=0.3)
 
 
+def _finish(fig, title: str, name: str, out: Path, ax=None) -> Figure:
+    """Title the figure (or its one axis), save out/name.png and .svg, and describe it."""
+    (ax.set_title if ax is not None else fig.suptitle)(title)
+    fig.tight_layout()
+    _save(fig, out / name)
+    return Figure(name, title)
+
+
 def _pooled(rows: list[dict]) -> str:
     n = len({r["building"] for r in rows})
     return "" if n <= 1 else f" ({n} buildings pooled)"
@@ -65,7 +78,7 @@ def _pooled(rows: list[dict]) -> str:
 
 def success_by_building(rows: list[dict], task: str, out: Path) -> Figure | None:
     """Fig. 5: success per building and method, grouped bars with intervals."""
-    sel = [r for r in rows if r["sweep"] == "buildings" and r["task"] == task]
+    sel = _of(rows, "buildings", task)
     if not sel:
         return None
     buildings, policies = list(dict.fromkeys(r["building"] for r in sel)), _policies(sel)
@@ -85,15 +98,12 @@ def success_by_building(rows: list[dict], task: str, out: Path) -> Figure | None
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8, ncol=min(4, len(policies)))
     title = f"{TASK_NAME[task]} success per building ({sel[0]['pedestrians']} pedestrians)"
-    ax.set_title(title)
-    fig.tight_layout()
-    _save(fig, out / f"success_by_building_{task}")
-    return Figure(f"success_by_building_{task}", title)
+    return _finish(fig, title, f"success_by_building_{task}", out, ax)
 
 
 def success_vs_pedestrians(rows: list[dict], task: str, out: Path) -> Figure | None:
     """Fig. 7a: success against the number of pedestrians."""
-    sel = [r for r in rows if r["sweep"] == "pedestrians" and r["task"] == task]
+    sel = _of(rows, "pedestrians", task)
     if not sel:
         return None
     counts = sorted({r["pedestrians"] for r in sel})
@@ -102,37 +112,30 @@ def success_vs_pedestrians(rows: list[dict], task: str, out: Path) -> Figure | N
     ax.set_xlabel("pedestrians")
     ax.legend(fontsize=8)
     title = f"{TASK_NAME[task]} success among moving obstacles{_pooled(sel)}"
-    ax.set_title(title)
-    fig.tight_layout()
-    _save(fig, out / f"success_vs_pedestrians_{task}")
-    return Figure(f"success_vs_pedestrians_{task}", title)
+    return _finish(fig, title, f"success_vs_pedestrians_{task}", out, ax)
 
 
 def success_vs_length(rows: list[dict], task: str, out: Path) -> Figure | None:
     """Figs. 7b, 7c (PF path length) and 8 (P2P goal distance): one panel per pedestrian count."""
-    sel = [r for r in rows if r["sweep"] == "length" and r["task"] == task]
+    sel = _of(rows, "length", task)
     if not sel:
         return None
     buckets = sorted({r["bucket"] for r in sel}, key=lambda b: float(re.match(r"[a-z]+([\d.]+)-", b).group(1)))
     labels = [re.sub(r"^[a-z]+", "", b) + " m" for b in buckets]
     counts = sorted({r["pedestrians"] for r in sel})
+    what = "goal distance" if task == "p2p" else "guidance path length"
     fig, axes = plt.subplots(1, len(counts), figsize=(5.5 * len(counts), 4), squeeze=False)
     for ax, n in zip(axes[0], counts):
         _lines(ax, [r for r in sel if r["pedestrians"] == n], lambda r: r["bucket"], buckets, labels)
-        ax.set_xlabel("goal distance" if task == "p2p" else "guidance path length")
+        ax.set_xlabel(what)
         ax.set_title(f"{n} pedestrians")
         ax.legend(fontsize=8)
-    what = "goal distance" if task == "p2p" else "guidance path length"
-    title = f"{TASK_NAME[task]} success against {what}{_pooled(sel)}"
-    fig.suptitle(title)
-    fig.tight_layout()
-    _save(fig, out / f"success_vs_length_{task}")
-    return Figure(f"success_vs_length_{task}", title)
+    return _finish(fig, f"{TASK_NAME[task]} success against {what}{_pooled(sel)}", f"success_vs_length_{task}", out)
 
 
 def success_vs_noise(rows: list[dict], task: str, out: Path) -> Figure | None:
     """Fig. 9: success against each noise source, one panel per source."""
-    sel = [r for r in rows if r["sweep"] == "noise" and r["task"] == task]
+    sel = _of(rows, "noise", task)
     if not sel:
         return None
     sources = [s for s in NOISE_LEVELS if any(r["noise_source"] == s for r in sel)]
@@ -144,16 +147,13 @@ def success_vs_noise(rows: list[dict], task: str, out: Path) -> Figure | None:
         ax.set_xlabel(f"{src} noise ({fields})")
         ax.legend(fontsize=8)
     title = f"{TASK_NAME[task]} success under each noise source ({sel[0]['pedestrians']} pedestrians){_pooled(sel)}"
-    fig.suptitle(title)
-    fig.tight_layout()
-    _save(fig, out / f"success_vs_noise_{task}")
-    return Figure(f"success_vs_noise_{task}", title)
+    return _finish(fig, title, f"success_vs_noise_{task}", out)
 
 
 def sample_trajectories(results: ResultsDir, rows: list[dict], task: str, out: Path) -> Figure | None:
     """Figs. 6 and 10: the first two policies' stored episodes in the first building, on its map, with the
     guidance path."""
-    sel = [r for r in rows if r["sweep"] == "buildings" and r["task"] == task]
+    sel = _of(rows, "buildings", task)
     if not sel:
         return None
     m = results.manifest()
