@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from autorl_nav.env.config import make_config, make_params
+from autorl_nav.env.config import eval_params, make_config, make_params
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.state import Scenario
 from autorl_nav.env.world_cache import get_world
@@ -65,10 +65,22 @@ def test_p2p_baselines_reach_the_goal_from_8_m_and_stop_there(name):
     assert np.abs(np.asarray(traj.actions)[-30:, 0]).max() < 0.05  # standing, not circling
 
 
+@pytest.mark.parametrize("name", ["ddpg-hand", "prm-rl", "ddpg-hand-pf"])
+def test_learned_baselines_reach_the_goal_from_8_m_where_their_episode_ends(name):
+    """A learned policy never saw a state past its goal (training episodes end there), so its 'stop there' is the
+    episode's end: success in its task's own terms (P2P within the 0.25 m evaluation radius, PF every waypoint),
+    without noise, and in at least 6 of 8 episodes with the default noise. (bc stops 0.31 m short: see
+    docs/baselines.md.)"""
+    cfg, policy = make_policy(name)
+    env, world = NavEnv(cfg), _room(False)
+    for params, need in ((make_params(cfg.task, **QUIET), 8), (make_params(cfg.task), 6)):
+        run = jax.jit(jax.vmap(lambda k: rollout(env, policy, eval_params(params), world, _scenario(cfg), k, 300)))
+        traj = run(jax.random.split(jax.random.key(0), 8))
+        assert int(traj.success.sum()) >= need and not bool(traj.collision.any()), (name, traj.success)
+
+
 @pytest.mark.parametrize("name", ["prm-apf", "prm-dwa"])
 def test_guided_baselines_follow_a_path_to_its_end_in_the_empty_room(name):
-    """(The learned ones, bc, ddpg-hand and prm-rl, are trained results, not guaranteed behaviour: their figures in
-    this room are in docs/baselines.md.)"""
     traj, cfg = _drive(name, wall=False)
     dist = np.linalg.norm(np.asarray(traj.poses)[:, :2] - np.array(GOAL), axis=1)
     reached = bool(traj.success) if cfg.task == "pf" else dist.min() < 0.25  # PF: its last waypoint, in d_wr

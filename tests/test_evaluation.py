@@ -163,3 +163,14 @@ def test_bad_input_is_refused_before_any_work(tmp_path, room):
     assert done.returncode == 2 and "unknown policy 'nope'" in done.stderr
     done = subprocess.run(cmd + ["report", str(tmp_path / "e")], capture_output=True, text=True)
     assert done.returncode == 2 and "no evaluation here" in done.stderr
+
+
+def test_the_evaluate_command_writes_a_report_and_resumes(tmp_path, room):
+    cmd = [sys.executable, "-m", "autorl_nav.cli", "evaluate", "--policies", "apf", "--map", room, "--episodes", "2",
+           "--out", str(tmp_path / "ev")]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "report.md" in done.stdout and (tmp_path / "ev" / "report.html").exists()
+    assert len(read_table(tmp_path / "ev" / "results.csv")) == 2
+    again = subprocess.run(cmd, capture_output=True, text=True)
+    assert again.returncode == 0 and "resuming: 1 of 1 blocks already in" in again.stderr

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import zlib
 from pathlib import Path
 from typing import NamedTuple
@@ -141,10 +142,11 @@ class Evaluation:
                            "buildings": {building_label(c.building): c.building for c in self.cells},
                            "cells": [c.id for c in cells], "skipped": skipped})
         todo = [(e, c) for e, c in jobs if not self.results.has_block(e.label, c.id, self.episodes)]
+        if len(todo) < len(jobs) and progress:
+            print(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} blocks already in {self.results.root}",
+                  file=sys.stderr)
         bar = tqdm(total=len(todo) * self.episodes, unit="ep", desc="evaluate", disable=not progress,
-                   initial=0, dynamic_ncols=True)
-        if len(todo) < len(jobs):
-            bar.write(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} blocks already in {self.results.root}")
+                   dynamic_ncols=True)
         for entrant, cell in todo:
             bar.set_postfix_str(f"{entrant.label} {cell.id}")
             rows, traj, eset = self.run_block(entrant, cell)
