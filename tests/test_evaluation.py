@@ -152,6 +152,8 @@ def test_bad_input_is_refused_before_any_work(tmp_path, room):
         evaluation(["apf", "nope"], [room], ["buildings"], 4, tmp_path / "a")
     with pytest.raises(ValueError, match="--task pf, but these policies drive another task: apf"):
         evaluation(["apf"], [room], ["buildings"], 4, tmp_path / "b", task="pf")
+    with pytest.raises(ValueError, match="two buildings share the label 'room'"):
+        evaluation(["apf"], [room, str(tmp_path / "room.yaml")], ["buildings"], 4, tmp_path / "b")
     with pytest.raises(ValueError, match="unknown sweep"):
         sweep_cells("everything", "p2p", [room])
     with pytest.raises(ScenarioError, match="room.yaml: only 0 of 4 PF"):  # no 35 m pair in a 12 m room

@@ -172,6 +172,11 @@ def evaluation(specs: list[str], buildings: list[str], sweeps: list[str], episod
         wrong = [f"{e.spec} ({e.cfg.task})" for e in entrants if e.cfg.task != task]
         if wrong:
             raise ValueError(f"--task {task}, but these policies drive another task: {', '.join(wrong)}")
+    named = {}
+    for b in buildings:
+        if named.setdefault(building_label(b), b) != b:
+            raise ValueError(f"two buildings share the label {building_label(b)!r} ({named[building_label(b)]}, {b}): "
+                             f"rename one of the map files")
     tasks = list(dict.fromkeys(e.cfg.task for e in entrants))
     cells = [c for t in tasks for s in sweeps for c in sweep_cells(s, t, buildings)]
     return Evaluation(entrants, list(dict.fromkeys(cells)), episodes, out, seed)

@@ -44,9 +44,13 @@ class BCReport(NamedTuple):
     teacher_success: float  # fraction of them that succeeded (only those are kept)
 
 
+HOLD_STEPS = 10  # teacher transitions kept after its first arrival at the goal [steps]
+
+
 def _episodes(env: NavEnv, teacher: Policy, params: EnvParams, world: World, key: jax.Array, batch: int,
               n_steps: int):
-    """(batch, n_steps, obs_dim) observations, (batch, n_steps, 2) actions, (batch, n_steps) alive, (batch,) success."""
+    """(batch, n_steps, obs_dim) observations, (batch, n_steps, 2) actions, (batch, n_steps) alive, (batch, n_steps)
+    success so far (before each step's action), (batch,) success at the end."""
     def one(k):
         k_reset, k_pol, k_run = jax.random.split(k, 3)
         state, obs = env.reset(k_reset, params, world)
@@ -57,29 +61,35 @@ def _episodes(env: NavEnv, teacher: Policy, params: EnvParams, world: World, key
             action, carry = teacher.act(carry, obs, k_act)
             nxt, nobs, _, term, trunc, info = env.step(k_step, state, action, params, world)
             alive = ~ended
-            out = (obs, action, alive)
+            out = (obs, action, alive, success)
             keep = lambda a, b: jax.tree.map(lambda x, y: jnp.where(alive, x, y), a, b)
             c = (keep(nxt, state), keep(nobs, obs), keep(carry, c[2]), ended | term | trunc,
                  jnp.where(alive, info.success, success))
             return c, out
         init = (state, obs, teacher.init(k_pol), jnp.bool_(False), jnp.bool_(False))
-        (_, _, _, _, success), (o, a, alive) = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
-        return o, a, alive, success
+        (*_, success), (o, a, alive, so_far) = jax.lax.scan(body, init, jax.random.split(k_run, n_steps))
+        return o, a, alive, so_far, success
     return jax.jit(jax.vmap(one))(jax.random.split(key, batch))
 
 
 def collect(cfg: EnvConfig, teacher: Policy, params: EnvParams, world: World, n: int, seed: int,
             batch: int = 512, n_steps: int = 300) -> tuple[Transitions, int, float]:
-    """n transitions from the teacher's successful episodes (evaluation rules), their episode count and success."""
-    env, strict = NavEnv(cfg), eval_params(params, n_steps)
+    """n transitions from the teacher's successful episodes (evaluation rules), their episode count and success.
+
+    An episode does not end at the goal: its transitions run until HOLD_STEPS after the teacher first reached the
+    evaluation radius, so that the student also sees how the teacher closes in on the goal and stops there."""
+    env = NavEnv(cfg)
+    strict = eval_params(params, n_steps)._replace(goal_radius=jnp.zeros_like(params.goal_radius))
     obs, act, episodes, successes = [], [], 0, 0
     key = jax.random.key(seed)
     with tqdm(total=n, desc="BC: teacher transitions", unit="tr") as bar:
         while sum(len(a) for a in act) < n:
             key, sub = jax.random.split(key)
-            o, a, alive, success = (np.asarray(x) for x in _episodes(env, teacher, strict, world, sub, batch, n_steps))
+            o, a, alive, so_far, success = (np.asarray(x) for x in _episodes(env, teacher, strict, world, sub, batch,
+                                                                              n_steps))
             episodes, successes = episodes + batch, successes + int(success.sum())
-            keep = alive & success[:, None]
+            hold = np.cumsum(so_far, axis=1) <= HOLD_STEPS  # up to HOLD_STEPS steps after the first arrival
+            keep = alive & hold & success[:, None]
             obs.append(o[keep]), act.append(a[keep])
             bar.update(min(int(keep.sum()), n - bar.n))
             bar.set_postfix(teacher_success=f"{successes / episodes:.2f}")
