@@ -176,3 +176,14 @@ def test_the_evaluate_command_writes_a_report_and_resumes(tmp_path, room):
     assert len(read_table(tmp_path / "ev" / "results.csv")) == 2
     again = subprocess.run(cmd, capture_output=True, text=True)
     assert again.returncode == 0 and "resuming: 1 of 1 blocks already in" in again.stderr
+
+
+def test_the_length_sweep_skips_buckets_a_small_building_cannot_fill(tmp_path, room):
+    results = evaluation(["prm-apf"], [room], ["length"], 2, tmp_path).run(progress=False)
+    skipped = results.manifest()["skipped"]
+    assert sorted(skipped) == sorted(f"pf_room_length_p{n}_path{lo}-{hi}" for n in (0, 20)
+                                     for lo, hi in ((20, 40), (40, 60), (60, 80), (80, 100)))
+    assert all("too small for this bucket" in why for why in skipped.values())
+    rows = results.rows()
+    assert {(r["pedestrians"], r["bucket"]) for r in rows} == {(0, "path10-20"), (20, "path10-20")}
+    assert "## Cells not run" in write_report(tmp_path).read_text()

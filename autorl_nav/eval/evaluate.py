@@ -140,7 +140,7 @@ class Evaluation:
                            "configs": {e.label: dataclasses.asdict(e.cfg) for e in self.entrants},
                            "runs": {e.label: e.run_dir for e in self.entrants if e.run_dir},
                            "buildings": {building_label(c.building): c.building for c in self.cells},
-                           "cells": [c.id for c in cells], "skipped": skipped})
+                           "cells": [c.id for c in cells]}, skipped)
         todo = [(e, c) for e, c in jobs if not self.results.has_block(e.label, c.id, self.episodes)]
         if len(todo) < len(jobs) and progress:
             print(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} blocks already in {self.results.root}",

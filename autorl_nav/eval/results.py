@@ -102,9 +102,10 @@ class ResultsDir:
                                f"this is {__version__}: evaluate into a new --out directory")
         return m
 
-    def open(self, request: dict) -> dict:
-        """Start or resume: write the manifest of request (policies, cells, episodes, seed, ...), or check that a
-        stored one asked for the same episodes and seed; returns the manifest."""
+    def open(self, request: dict, skipped: dict[str, str]) -> dict:
+        """Start or resume: write the manifest of request (policies, cells, episodes, seed, ...) and of the cells
+        skipped ({cell id: why}), or check that a stored one asked for the same episodes and seed and add the new
+        policies and cells to it; returns the manifest."""
         if self.manifest_path.exists():
             m = self.manifest()
             for key in ("episodes", "seed", "trajectories"):
@@ -114,11 +115,10 @@ class ResultsDir:
             for key in ("policies", "configs", "runs", "buildings"):
                 m["request"][key] = {**m["request"].get(key, {}), **request.get(key, {})}
             m["request"]["cells"] = list(dict.fromkeys(m["request"]["cells"] + request["cells"]))
-            m["skipped"] = {**m.get("skipped", {}), **request.get("skipped", {})}
+            m["skipped"] = {**m.get("skipped", {}), **skipped}
         else:
             m = {"format": FORMAT, "format_version": FORMAT_VERSION, **provenance(), "request": request,
-                 "skipped": request.get("skipped", {})}
-        m["request"] = {k: v for k, v in m["request"].items() if k != "skipped"}
+                 "skipped": skipped}
         _replace(self.manifest_path, lambda tmp: tmp.write_text(json.dumps(m, indent=1)))
         return m
 
