@@ -65,12 +65,11 @@ def test_p2p_baselines_reach_the_goal_from_8_m_and_stop_there(name):
     assert np.abs(np.asarray(traj.actions)[-30:, 0]).max() < 0.05  # standing, not circling
 
 
-@pytest.mark.parametrize("name", ["ddpg-hand", "prm-rl", "ddpg-hand-pf"])
+@pytest.mark.parametrize("name", ["bc", "ddpg-hand", "prm-rl", "ddpg-hand-pf"])
 def test_learned_baselines_reach_the_goal_from_8_m_where_their_episode_ends(name):
     """A learned policy never saw a state past its goal (training episodes end there), so its 'stop there' is the
     episode's end: success in its task's own terms (P2P within the 0.25 m evaluation radius, PF every waypoint),
-    without noise, and in at least 6 of 8 episodes with the default noise. (bc stops 0.31 m short: see
-    docs/baselines.md.)"""
+    without noise, and in at least 6 of 8 episodes with the default noise."""
     cfg, policy = make_policy(name)
     env, world = NavEnv(cfg), _room(False)
     for params, need in ((make_params(cfg.task, **QUIET), 8), (make_params(cfg.task), 6)):
