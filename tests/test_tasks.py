@@ -8,6 +8,7 @@ import pytest
 from autorl_nav.env.config import make_config, make_params
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.state import Scenario
+from autorl_nav.env.tasks import path_following as pf_task
 from autorl_nav.env.tasks.path_following import densify
 from autorl_nav.eval.rollout import rollout
 from autorl_nav.policies.scripted import into_nearest_wall, stand_still, straight_to_goal
@@ -79,3 +80,17 @@ def test_reaching_the_goal_beats_standing_still_and_crashing(task, ends, room_wo
     assert ok.mean() >= 0.9  # the scripted policy does reach the goal in a free room
     assert goal.mean() > still.mean() and goal.mean() > crash.mean()
     assert goal.min() > np.median(still) and goal.min() > np.median(crash)
+
+
+def test_pf_vertex_targets_are_the_path_vertices_with_their_remaining_length():
+    cfg = make_config("pf", pf_targets="vertices", max_waypoints=8)
+    verts = jnp.array([[0.0, 0.0], [3.0, 0.0], [3.0, 4.0], [3.0, 4.0], [3.0, 4.0]])
+    scn = Scenario(pose=jnp.array([0.0, 0.0, 0.0]), goal=verts[2], path=verts, path_len=jnp.int32(3))
+    ts = pf_task.init(cfg, make_params("pf"), scn)
+    assert int(ts.n_waypoints) == 3 and np.allclose(ts.waypoints[:3], verts[:3])
+    assert np.allclose(ts.waypoints[3:], verts[2]) and np.allclose(ts.arc[:3], [7.0, 4.0, 0.0])
+    assert int(ts.next_wp) == 1  # the start counts as reached; the first target is vertex 1, 3 m ahead
+    goal = pf_task.observe_goal(cfg, ts, scn.pose)
+    assert np.allclose(goal[:2], [3.0, 0.0], atol=1e-6) and np.allclose(goal[2:], [5.0, np.arctan2(4.0, 3.0)], atol=1e-6)
+    with pytest.raises(ValueError, match="pf_targets"):
+        make_config("pf", pf_targets="nodes")

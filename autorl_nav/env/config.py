@@ -39,6 +39,7 @@ class EnvConfig:
     history: int = 3  # theta_n: observation frames stacked
     n_partial: int = 2  # PF: upcoming waypoints observed
     max_waypoints: int = 128  # PF: densified waypoints kept per path
+    pf_targets: str = "densified"  # PF: the observed waypoints are the path densified at wp_spacing, or its "vertices"
     dt: float = 0.2  # control period [s] (5 Hz)
     v_min: float = -0.2  # [m/s]
     v_max: float = 1.0  # [m/s]
@@ -64,6 +65,7 @@ class EnvConfig:
             "robot_radius": self.robot_radius > 0,
             "n_pedestrians": self.n_pedestrians >= 0,
             "ped_substeps": self.ped_substeps >= 1,
+            "pf_targets": self.pf_targets in ("densified", "vertices"),
         }
         for name, ok in checks.items():
             if not ok:

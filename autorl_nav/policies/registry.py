@@ -58,9 +58,10 @@ def _bundled(file: str, name: str) -> Callable[[], tuple[EnvConfig, Policy]]:
 
 
 def _prm_rl() -> tuple[EnvConfig, Policy]:
-    """PRM-RL with the bundled hand-tuned P2P DDPG policy, in the default PF config."""
+    """PRM-RL with the bundled hand-tuned P2P DDPG policy; its targets are the PRM path's vertices (the roadmap's
+    nodes, as in Faust et al.), not the path densified every metre."""
     p2p_cfg, p2p = saved_policy(BUNDLED / "ddpg_hand_p2p", "ddpg-hand")
-    pf = make_config("pf")
+    pf = make_config("pf", pf_targets="vertices")
     return pf, prm_rl(pf, p2p_cfg, p2p)
 
 

@@ -13,12 +13,17 @@ from autorl_nav.sim.grid import World
 MAX_ADVANCE = 3  # waypoints that may be reached in one step
 
 
+def _arc(path: jax.Array, path_len: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(V - 1,) segment lengths (0 past path_len) and (V,) arc length at each vertex [m] of a padded polyline."""
+    seg = jnp.linalg.norm(path[1:] - path[:-1], axis=-1) * (jnp.arange(1, path.shape[0]) < path_len)
+    return seg, jnp.concatenate([jnp.zeros(1), jnp.cumsum(seg)])
+
+
 def densify(path: jax.Array, path_len: jax.Array, spacing: jax.Array, m: int) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Waypoints (m, 2) [m] evenly along the polyline at most `spacing` apart (more apart if m is too few),
     their count () int32, and the path length from each to the end (m,) [m]. Ends on the last vertex."""
     v = path.shape[0]
-    seg = jnp.linalg.norm(path[1:] - path[:-1], axis=-1) * (jnp.arange(1, v) < path_len)
-    cum = jnp.concatenate([jnp.zeros(1), jnp.cumsum(seg)])  # (V,) arc length at each vertex
+    seg, cum = _arc(path, path_len)
     total = cum[-1]
     n = jnp.clip(jnp.ceil(total / spacing).astype(jnp.int32) + 1, 2, m)
     k = jnp.arange(m)
@@ -28,6 +33,14 @@ def densify(path: jax.Array, path_len: jax.Array, spacing: jax.Array, m: int) ->
     pts = path[j] + frac[:, None] * (path[j + 1] - path[j])
     pts = jnp.where((s >= total)[:, None], path[jnp.maximum(path_len - 1, 0)], pts)
     return pts, n, total - s
+
+
+def vertex_waypoints(path: jax.Array, path_len: jax.Array, m: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """densify's outputs for the path's own vertices as waypoints: (m, 2) [m] padded with the last, their count,
+    and the path length from each to the end (m,) [m]."""
+    _, cum = _arc(path, path_len)
+    idx = jnp.minimum(jnp.arange(m), path_len - 1)
+    return path[idx], jnp.minimum(path_len, m), cum[-1] - cum[idx]
 
 
 def sample_scenario(key: jax.Array, cfg: EnvConfig, params: EnvParams, world: World) -> Scenario:
@@ -57,7 +70,10 @@ def _remaining(ts: PFState, xy: jax.Array) -> jax.Array:
 
 def init(cfg: EnvConfig, params: EnvParams, scenario: Scenario) -> PFState:
     """Task state at the start pose: waypoint 0 (the start) counts as reached."""
-    wps, n, arc = densify(scenario.path, scenario.path_len, params.wp_spacing, cfg.max_waypoints)
+    if cfg.pf_targets == "vertices":
+        wps, n, arc = vertex_waypoints(scenario.path, scenario.path_len, cfg.max_waypoints)
+    else:
+        wps, n, arc = densify(scenario.path, scenario.path_len, params.wp_spacing, cfg.max_waypoints)
     ewps, ne, _ = densify(scenario.path, scenario.path_len, params.eval_wp_spacing, cfg.max_waypoints)
     xy = scenario.pose[:2]
     ts = PFState(waypoints=wps, n_waypoints=n, next_wp=_advance(wps, n, jnp.int32(0), xy, params.wp_radius), arc=arc,
