@@ -83,7 +83,7 @@ def success_by_building(rows: list[dict], task: str, out: Path) -> Figure | None
         return None
     buildings, policies = list(dict.fromkeys(r["building"] for r in sel)), _policies(sel)
     width = 0.8 / len(policies)
-    fig, ax = plt.subplots(figsize=(max(5.0, 1.6 * len(buildings) * max(1, len(policies) / 3)), 4))
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.6 * len(buildings) * max(1, len(policies) / 3)), 4.6))
     for j, (policy, color) in enumerate(zip(policies, COLORS * 3)):
         for i, b in enumerate(buildings):
             cell = [r for r in sel if r["policy"] == policy and r["building"] == b]
@@ -96,7 +96,7 @@ def success_by_building(rows: list[dict], task: str, out: Path) -> Figure | None
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success")
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8, ncol=min(4, len(policies)))
+    ax.legend(fontsize=8, ncol=min(4, len(policies)), loc="upper center", bbox_to_anchor=(0.5, -0.1))
     title = f"{TASK_NAME[task]} success per building ({sel[0]['pedestrians']} pedestrians)"
     return _finish(fig, title, f"success_by_building_{task}", out, ax)
 
