@@ -6,17 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from autorl_nav.sim.beams import beam_angles  # noqa: F401  (re-exported: the lidar's layout)
 from autorl_nav.sim.grid import World
 
 _EPS_CELLS = 1e-4  # step just past a cell boundary [cells]
 _NEIGHBOURS = jnp.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], jnp.int32)  # (9, 2)
-
-
-def beam_angles(n_beams: int, fov: float) -> np.ndarray:
-    """(n_beams,) beam angles relative to the heading, evenly over the field of view, centred [rad]."""
-    if n_beams == 1:
-        return np.zeros(1, np.float32)
-    return np.linspace(-fov / 2, fov / 2, n_beams, dtype=np.float32)
 
 
 def cast_rays(world: World, xy: jax.Array, angles: jax.Array, max_range: float, iters: int) -> jax.Array:
