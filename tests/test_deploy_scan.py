@@ -67,5 +67,6 @@ def test_a_scanner_narrower_than_the_policy_is_refused():
 
 
 def test_the_deploy_package_imports_no_jax():
-    code = "import sys, autorl_nav.deploy.scan; assert 'jax' not in sys.modules and 'optuna' not in sys.modules"
+    code = ("import sys, autorl_nav.deploy.scan, autorl_nav.deploy.controller; "
+            "assert 'jax' not in sys.modules and 'optuna' not in sys.modules")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -1,0 +1,108 @@
+"""A saved policy as a robot controller, NumPy only: lidar ranges, a pose and a goal (P2P) or a path (PF) in,
+(v, omega) out, building the observation exactly as the simulator does (autorl_nav/env).
+
+Per command: (PF) mark the waypoints reached from the pose, build the frame [ranges, target polar], push it
+into the theta_n history (the first frame fills it), and run the actor. The caller gives ranges already in the
+policy's layout (deploy/scan.resample_scan turns a LaserScan into them) and the localization's pose estimate.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from autorl_nav.policies.saved import NumpyActor, load_policy
+
+MAX_ADVANCE = 3  # waypoints that may be passed in one command, as env/tasks/path_following.py
+
+
+def polar(targets: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(K, 2) (distance [m], bearing [rad] in [-pi, pi)) of targets (K, 2) [m] seen from pose (3,) [m, m, rad]."""
+    rel = targets - pose[:2]
+    bearing = np.arctan2(rel[:, 1], rel[:, 0]) - pose[2]
+    return np.stack([np.hypot(rel[:, 0], rel[:, 1]), (bearing + np.pi) % (2 * np.pi) - np.pi], -1)
+
+
+def densify(vertices: np.ndarray, spacing: float, max_waypoints: int) -> np.ndarray:
+    """(n, 2) waypoints evenly along a polyline (V, 2) [m] at most spacing [m] apart, ending on its last vertex
+    (more apart if max_waypoints are too few), as env/tasks/path_following.densify."""
+    seg = np.hypot(*np.diff(vertices, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    n = int(np.clip(np.ceil(cum[-1] / spacing) + 1, 2, max_waypoints))
+    s = np.arange(n) * cum[-1] / (n - 1)
+    j = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(vertices) - 2)
+    frac = np.where(seg[j] > 0, (s - cum[j]) / np.where(seg[j] > 0, seg[j], 1.0), 0.0)
+    pts = vertices[j] + frac[:, None] * (vertices[j + 1] - vertices[j])
+    pts[s >= cum[-1]] = vertices[-1]
+    return pts
+
+
+class Controller:
+    """One robot driven by a saved policy; P2P needs set_goal, PF set_path, before the first command."""
+
+    def __init__(self, policy: str | NumpyActor, wp_spacing: float | None = None, wp_radius: float | None = None):
+        self.actor = load_policy(policy) if not isinstance(policy, NumpyActor) else policy
+        cfg = self.actor.config
+        self.task, self.n_beams, self.history = cfg["task"], int(cfg["n_beams"]), int(cfg["history"])
+        if self.task == "pf" and (wp_spacing is None or wp_radius is None):
+            raise ValueError("a PF policy needs the wp_spacing and wp_radius it was trained with (EnvParams "
+                             "d_ws and d_wr: a search's best_policy_trial.json holds them)")
+        self.wp_spacing, self.wp_radius = wp_spacing, wp_radius
+        self.targets: np.ndarray | None = None
+        self.next_wp = 0
+        self.frames: deque = deque(maxlen=self.history)
+
+    def set_goal(self, xy) -> None:
+        """A new P2P goal (2,) [m]; the history starts again."""
+        if self.task != "p2p":
+            raise ValueError("set_goal is for a P2P policy; a PF policy follows set_path")
+        self.targets, self.next_wp = np.asarray(xy, np.float64).reshape(1, 2), 0
+        self.frames.clear()
+
+    def set_path(self, vertices) -> None:
+        """A new PF guidance path (V, 2) [m], V >= 2, its first vertex at the start; the history starts again."""
+        if self.task != "pf":
+            raise ValueError("set_path is for a PF policy; a P2P policy drives to set_goal")
+        v = np.asarray(vertices, np.float64).reshape(-1, 2)
+        if len(v) < 2:
+            raise ValueError(f"a path needs at least 2 vertices, got {len(v)}")
+        cfg = self.actor.config
+        self.targets = v if cfg.get("pf_targets") == "vertices" else densify(v, self.wp_spacing, int(cfg["max_waypoints"]))
+        self.next_wp = 0
+        self.frames.clear()
+
+    @property
+    def done(self) -> bool:
+        """PF: every waypoint reached (P2P: never; the caller decides when the goal is reached)."""
+        return self.task == "pf" and self.targets is not None and self.next_wp >= len(self.targets)
+
+    def _advance(self, xy: np.ndarray) -> None:
+        """Pass, in order, the waypoints within wp_radius of xy (at most MAX_ADVANCE)."""
+        for _ in range(MAX_ADVANCE):
+            if self.next_wp < len(self.targets) and np.hypot(*(self.targets[self.next_wp] - xy)) <= self.wp_radius:
+                self.next_wp += 1
+
+    def observation(self, ranges, pose) -> np.ndarray:
+        """(obs_dim,) float32 flat history after adding the frame of ranges (n_beams,) [m] at pose (3,)."""
+        if self.targets is None:
+            raise ValueError("no goal or path yet: call set_goal (P2P) or set_path (PF) first")
+        r, pose = np.asarray(ranges, np.float64).reshape(-1), np.asarray(pose, np.float64).reshape(3)
+        if len(r) != self.n_beams:
+            raise ValueError(f"the policy takes {self.n_beams} ranges, got {len(r)} (see deploy.scan.resample_scan)")
+        if self.task == "pf":
+            self._advance(pose[:2])
+            idx = np.minimum(self.next_wp + np.arange(int(self.actor.config["n_partial"])), len(self.targets) - 1)
+            target = polar(self.targets[idx], pose).reshape(-1)
+        else:
+            target = polar(self.targets, pose).reshape(-1)
+        frame = np.concatenate([np.clip(r, 0.0, float(self.actor.config["max_range"])), target])
+        if not self.frames:
+            self.frames.extend([frame] * self.history)
+        self.frames.append(frame)
+        return np.concatenate(list(self.frames)).astype(np.float32)
+
+    def command(self, ranges, pose) -> tuple[float, float]:
+        """(v [m/s], omega [rad/s]) for ranges (n_beams,) [m] seen at pose (3,) [m, m, rad]."""
+        v, w = self.actor.act(self.observation(ranges, pose))
+        return float(v), float(w)
