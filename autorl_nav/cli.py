@@ -178,6 +178,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    """Write a saved policy as an ONNX model."""
+    from autorl_nav.deploy.onnx_export import export_onnx
+    from autorl_nav.policies.registry import saved_file
+
+    print(export_onnx(saved_file(args.policy), args.onnx))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(prog="autorl-nav", description=__doc__)
@@ -262,6 +271,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="write report.md and report.html of an evaluation directory")
     rep.add_argument("dir")
     rep.set_defaults(fn=_cmd_report)
+    ex = sub.add_parser("export", help="write a saved policy as an ONNX model (obs -> (v, omega))")
+    ex.add_argument("policy", help="bundled name (bc, ddpg-hand, ddpg-hand-pf), saved policy file, or autorl:RUN_DIR")
+    ex.add_argument("--onnx", required=True, help="output .onnx path")
+    ex.set_defaults(fn=_cmd_export)
     maps = sub.add_parser("maps", help="list the bundled maps")
     maps.set_defaults(fn=_cmd_maps)
     render = sub.add_parser("render", help="write a rendered frame of an environment to a PNG")

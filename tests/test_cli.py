@@ -8,7 +8,7 @@ import pytest
 
 from autorl_nav.cli import build_parser, main
 
-SUBCOMMANDS = ["bc", "demo", "evaluate", "maps", "policies", "render", "report", "search", "train"]
+SUBCOMMANDS = ["bc", "demo", "evaluate", "export", "maps", "policies", "render", "report", "search", "train"]
 
 
 def test_help_lists_every_subcommand(capsys):

@@ -22,6 +22,7 @@ from autorl_nav.policies.networks import actor_apply, to_env_action
 from autorl_nav.policies.saved import PolicyFileError, load_policy, pair_paths
 
 BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
+BUNDLED_FILES = {"bc": "bc_p2p", "ddpg-hand": "ddpg_hand_p2p", "ddpg-hand-pf": "ddpg_hand_pf"}  # name -> file stem
 
 
 @dataclass(frozen=True)
@@ -52,15 +53,15 @@ def saved_policy(path: str | Path, name: str | None = None) -> tuple[EnvConfig, 
     return cfg, Policy(name=name or str(path), init=lambda key: jnp.zeros(()), act=act)
 
 
-def _bundled(file: str, name: str) -> Callable[[], tuple[EnvConfig, Policy]]:
+def _bundled(name: str) -> Callable[[], tuple[EnvConfig, Policy]]:
     """A builder of a policy shipped in policies/bundled/."""
-    return lambda: saved_policy(BUNDLED / file, name)
+    return lambda: saved_policy(BUNDLED / BUNDLED_FILES[name], name)
 
 
 def _prm_rl() -> tuple[EnvConfig, Policy]:
     """PRM-RL with the bundled hand-tuned P2P DDPG policy; its targets are the PRM path's vertices (the roadmap's
     nodes, as in Faust et al.), not the path densified every metre."""
-    p2p_cfg, p2p = saved_policy(BUNDLED / "ddpg_hand_p2p", "ddpg-hand")
+    p2p_cfg, p2p = saved_policy(BUNDLED / BUNDLED_FILES["ddpg-hand"], "ddpg-hand")
     pf = make_config("pf", pf_targets="vertices")
     return pf, prm_rl(pf, p2p_cfg, p2p)
 
@@ -71,11 +72,11 @@ REGISTRY: dict[str, Entry] = {
     "dwa": Entry("p2p", "classical", "dynamic window approach (Fox, Burgard, Thrun 1997)",
                  lambda: (make_config("p2p"), dwa_policy(make_config("p2p")))),
     "bc": Entry("p2p", "learned", "behaviour cloning of APF, the AutoRL P2P actor's network",
-                _bundled("bc_p2p", "bc")),
+                _bundled("bc")),
     "ddpg-hand": Entry("p2p", "learned", "DDPG, the trainer's defaults (hand-tuned reward), P2P",
-                       _bundled("ddpg_hand_p2p", "ddpg-hand")),
+                       _bundled("ddpg-hand")),
     "ddpg-hand-pf": Entry("pf", "learned", "DDPG, the trainer's defaults (hand-tuned reward), path following",
-                          _bundled("ddpg_hand_pf", "ddpg-hand-pf")),
+                          _bundled("ddpg-hand-pf")),
     "prm-apf": Entry("pf", "guided", "APF toward the next waypoint of a PRM guidance path (Chiang et al. 2015)",
                      lambda: (make_config("pf"), apf_policy(make_config("pf")))),
     "prm-dwa": Entry("pf", "guided", "DWA toward the next waypoint of a PRM guidance path",
@@ -87,6 +88,21 @@ REGISTRY: dict[str, Entry] = {
 def policy_names() -> list[str]:
     """Names make_policy knows (besides paths of saved policy files)."""
     return list(REGISTRY)
+
+
+def saved_file(name_or_path: str | Path) -> Path:
+    """The saved policy file (stem) behind a bundled name, autorl:RUN_DIR (a search's best) or a path; ValueError
+    naming what is missing."""
+    spec = str(name_or_path)
+    if spec in BUNDLED_FILES:
+        return BUNDLED / BUNDLED_FILES[spec]
+    path = Path(spec[len("autorl:"):]) / "best_policy" if spec.startswith("autorl:") else Path(spec)
+    npz, js, _ = pair_paths(path)
+    if not (npz.exists() or js.exists()):
+        kind = "a classical policy, not a saved network" if spec in REGISTRY else "no saved policy file"
+        raise ValueError(f"{spec}: {kind} ({npz} / {js}); saved ones: {sorted(BUNDLED_FILES)}, a file path, "
+                         f"or autorl:RUN_DIR")
+    return path
 
 
 def make_policy(name_or_path: str | Path) -> tuple[EnvConfig, Policy]:
