@@ -150,6 +150,8 @@ def test_an_interrupted_evaluation_resumes_without_recomputing(room, tmp_path, m
 def test_bad_input_is_refused_before_any_work(tmp_path, room):
     with pytest.raises(ValueError, match="unknown policy 'nope'"):
         evaluation(["apf", "nope"], [room], ["buildings"], 4, tmp_path / "a")
+    with pytest.raises(ValueError, match="no best policy of a finished autorl-nav search"):
+        evaluation([f"autorl:{tmp_path / 'nothing'}"], [room], ["buildings"], 4, tmp_path / "a")
     with pytest.raises(ValueError, match="--task pf, but these policies drive another task: apf"):
         evaluation(["apf"], [room], ["buildings"], 4, tmp_path / "b", task="pf")
     with pytest.raises(ValueError, match="two buildings share the label 'room'"):

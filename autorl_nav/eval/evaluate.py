@@ -25,7 +25,7 @@ from autorl_nav.eval.results import COLUMNS, ResultsDir, write_table
 from autorl_nav.eval.rollout import Trajectory, rollout
 from autorl_nav.eval.scenario_sets import EpisodeSet, ScenarioError, episode_set, limit_steps
 from autorl_nav.policies.base import Policy
-from autorl_nav.policies.registry import make_policy
+from autorl_nav.policies.registry import make_policy, saved_file
 from autorl_nav.sim.maps import load_map
 
 PED_SLOTS = max(PEDESTRIAN_COUNTS)  # one compiled crowd size for every cell with pedestrians
@@ -46,10 +46,7 @@ def resolve(spec: str) -> Entrant:
     """An Entrant of a registry name, a saved policy file, or autorl:RUN_DIR (the search's best policy)."""
     if spec.startswith("autorl:"):
         run = Path(spec[len("autorl:"):])
-        best = run / "best_policy.npz"
-        if not best.exists():
-            raise ValueError(f"{spec}: no {best} (is {run} the output directory of a finished autorl-nav search?)")
-        cfg, policy = make_policy(run / "best_policy")
+        cfg, policy = make_policy(saved_file(spec))
         return Entrant(f"autorl-{building_label(run.resolve().name)}", spec, cfg, policy, str(run))
     cfg, policy = make_policy(spec)
     label = spec if "/" not in spec and not spec.endswith((".npz", ".json")) else Path(spec).stem

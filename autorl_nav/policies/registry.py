@@ -99,7 +99,8 @@ def saved_file(name_or_path: str | Path) -> Path:
     path = Path(spec[len("autorl:"):]) / "best_policy" if spec.startswith("autorl:") else Path(spec)
     npz, js, _ = pair_paths(path)
     if not (npz.exists() or js.exists()):
-        kind = "a classical policy, not a saved network" if spec in REGISTRY else "no saved policy file"
+        kind = ("a classical policy, not a saved network" if spec in REGISTRY else
+                "no best policy of a finished autorl-nav search" if spec.startswith("autorl:") else "no saved policy file")
         raise ValueError(f"{spec}: {kind} ({npz} / {js}); saved ones: {sorted(BUNDLED_FILES)}, a file path, "
                          f"or autorl:RUN_DIR")
     return path
