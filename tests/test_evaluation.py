@@ -23,6 +23,7 @@ from autorl_nav.sim.maps import save_map
 from autorl_nav.sim.procedural import empty_room, generate_office
 
 EPISODES = 6
+NO_DRIFT = lambda room: Cell(room, "p2p", "noise", 0, DEFAULT_BUCKET["p2p"], ("process", 0.0))
 
 
 @pytest.fixture(scope="module")
@@ -33,18 +34,20 @@ def room(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def scripted(room, tmp_path_factory):
-    """(ResultsDir, rows) of three scripted P2P policies on the room's 'buildings' cell."""
+    """(ResultsDir, rows) of three scripted P2P policies on the room's 'buildings' cell and on a cell without
+    process noise (where standing still cannot drift into a wall)."""
     cfg = make_config("p2p")
     entrants = [Entrant(p.name, p.name, cfg, p, None)
                 for p in (straight_to_goal(cfg), into_nearest_wall(cfg), stand_still(cfg))]
+    cells = sweep_cells("buildings", "p2p", [room]) + [NO_DRIFT(room)]
     out = tmp_path_factory.mktemp("eval")
-    results = Evaluation(entrants, sweep_cells("buildings", "p2p", [room]), EPISODES, out).run(progress=False)
+    results = Evaluation(entrants, cells, EPISODES, out).run(progress=False)
     return results, read_table(out / "results.csv")
 
 
 def test_scripted_policies_get_the_outcome_codes_they_must(scripted):
     _, rows = scripted
-    by = lambda name: [r for r in rows if r["policy"] == name]
+    by = lambda name: [r for r in rows if r["policy"] == name and r["sweep"] == "noise"]
     assert {r["outcome"] for r in by("straight-to-goal")} == {"success"}  # nothing in the way
     assert {r["outcome"] for r in by("into-nearest-wall")} == {"wall_collision"}
     assert {r["outcome"] for r in by("stand-still")} == {"timeout"}

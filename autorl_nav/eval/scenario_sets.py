@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from autorl_nav.env.state import Scenario
-from autorl_nav.eval.cells import Bucket
+from autorl_nav.eval.cells import Bucket, building_label
 from autorl_nav.eval.episodes import EPISODE_SEED
 from autorl_nav.eval.guidance import roadmap_of
 from autorl_nav.sim.grid import MapGeometry, WorldConfig, map_geometry
@@ -53,8 +53,10 @@ def building_roadmap(building: str) -> tuple[MapGeometry, Roadmap]:
 
 
 def _rng(building: str, task: str, bucket: Bucket, seed: int) -> np.random.Generator:
-    """The generator of one (building, task, bucket): independent of policy, crowd and noise."""
-    words = [seed, zlib.crc32(building.encode()), zlib.crc32(task.encode()), zlib.crc32(str(bucket).encode())]
+    """The generator of one (building, task, bucket): independent of policy, crowd and noise, and of the directory a
+    map file lies in (its label, the file's stem, names it)."""
+    label = building_label(building)
+    words = [seed, zlib.crc32(label.encode()), zlib.crc32(task.encode()), zlib.crc32(str(bucket).encode())]
     return np.random.default_rng(words)
 
 
