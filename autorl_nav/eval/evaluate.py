@@ -81,10 +81,11 @@ class Evaluation:
         self._sets: dict[tuple, EpisodeSet] = {}
         self._runners: dict[tuple, object] = {}
 
-    def episode_set(self, cell: Cell, max_vertices: int) -> EpisodeSet:
-        """The cell's episodes (drawn once per building, task and bucket)."""
-        key = (cell.building, cell.task, cell.bucket, max_vertices)
+    def episode_set(self, cell: Cell) -> EpisodeSet:
+        """The cell's episodes (drawn once per building, task and bucket), paths padded as the building's world."""
+        key = (cell.building, cell.task, cell.bucket)
         if key not in self._sets:
+            max_vertices = get_world(cell.building).paths.shape[1]
             self._sets[key] = episode_set(cell.building, cell.task, cell.bucket, self.episodes, max_vertices,
                                           self.seed)
         return self._sets[key]
@@ -95,7 +96,7 @@ class Evaluation:
         runnable, skipped = [], {}
         for cell in self.cells:
             try:
-                self.episode_set(cell, get_world(cell.building).paths.shape[1])
+                self.episode_set(cell)
                 runnable.append(cell)
             except ScenarioError as e:
                 if cell.sweep != "length":
@@ -108,7 +109,7 @@ class Evaluation:
         slots = 0 if cell.pedestrians == 0 else PED_SLOTS
         cfg = dataclasses.replace(entrant.cfg, n_pedestrians=slots)
         world = get_world(cell.building)
-        eset = self.episode_set(cell, world.paths.shape[1])
+        eset = self.episode_set(cell)
         params = make_params(cfg.task, ped_count=cell.pedestrians, **cell.noise_overrides())
         limits = limit_steps(eset.reference_m, int(params.max_steps), cfg.v_max, cfg.dt)
         n_steps = int(math.ceil(limits.max() / STEP_ROUNDING) * STEP_ROUNDING)
