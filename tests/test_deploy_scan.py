@@ -67,6 +67,8 @@ def test_a_scanner_narrower_than_the_policy_is_refused():
 
 
 def test_the_deploy_package_imports_no_jax():
-    code = ("import sys, autorl_nav.deploy.scan, autorl_nav.deploy.controller; "
+    code = ("import sys, autorl_nav.deploy.scan, autorl_nav.deploy.controller, autorl_nav.deploy.node_core, "
+            "autorl_nav.deploy.ros_shell, autorl_nav.deploy.ros1_node; "
+            "from autorl_nav.deploy.controller import Controller; Controller('ddpg-hand'); "
             "assert 'jax' not in sys.modules and 'optuna' not in sys.modules")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -12,7 +12,7 @@ from collections import deque
 
 import numpy as np
 
-from autorl_nav.policies.saved import NumpyActor, load_policy
+from autorl_nav.policies.saved import NumpyActor, load_policy, policy_file
 
 MAX_ADVANCE = 3  # waypoints that may be passed in one command, as env/tasks/path_following.py
 
@@ -42,23 +42,30 @@ class Controller:
     """One robot driven by a saved policy; P2P needs set_goal, PF set_path, before the first command."""
 
     def __init__(self, policy: str | NumpyActor, wp_spacing: float | None = None, wp_radius: float | None = None):
-        self.actor = load_policy(policy) if not isinstance(policy, NumpyActor) else policy
-        cfg = self.actor.config
+        """policy: a NumpyActor, a saved policy file, a bundled name or autorl:RUN_DIR. PF waypoint spacing and
+        reach radius [m] default to the ones the policy was trained with (its meta's env_params)."""
+        self.actor = policy if isinstance(policy, NumpyActor) else load_policy(policy_file(policy))
+        cfg, trained = self.actor.config, self.actor.meta.get("env_params", {})
         self.task, self.n_beams, self.history = cfg["task"], int(cfg["n_beams"]), int(cfg["history"])
-        if self.task == "pf" and (wp_spacing is None or wp_radius is None):
-            raise ValueError("a PF policy needs the wp_spacing and wp_radius it was trained with (EnvParams "
-                             "d_ws and d_wr: a search's best_policy_trial.json holds them)")
-        self.wp_spacing, self.wp_radius = wp_spacing, wp_radius
+        self.wp_spacing = trained.get("wp_spacing") if wp_spacing is None else wp_spacing
+        self.wp_radius = trained.get("wp_radius") if wp_radius is None else wp_radius
+        if self.task == "pf" and (self.wp_spacing is None or self.wp_radius is None):
+            raise ValueError("this PF policy's file does not say the waypoint spacing and reach radius it was trained "
+                             "with (EnvParams wp_spacing, wp_radius): give wp_spacing and wp_radius")
         self.targets: np.ndarray | None = None
         self.next_wp = 0
         self.frames: deque = deque(maxlen=self.history)
+
+    def reset_history(self) -> None:
+        """Forget the theta_n frames (after a gap in the inputs); the next frame fills the history again."""
+        self.frames.clear()
 
     def set_goal(self, xy) -> None:
         """A new P2P goal (2,) [m]; the history starts again."""
         if self.task != "p2p":
             raise ValueError("set_goal is for a P2P policy; a PF policy follows set_path")
         self.targets, self.next_wp = np.asarray(xy, np.float64).reshape(1, 2), 0
-        self.frames.clear()
+        self.reset_history()
 
     def set_path(self, vertices) -> None:
         """A new PF guidance path (V, 2) [m], V >= 2, its first vertex at the start; the history starts again."""
@@ -70,7 +77,7 @@ class Controller:
         cfg = self.actor.config
         self.targets = v if cfg.get("pf_targets") == "vertices" else densify(v, self.wp_spacing, int(cfg["max_waypoints"]))
         self.next_wp = 0
-        self.frames.clear()
+        self.reset_history()
 
     @property
     def done(self) -> bool:

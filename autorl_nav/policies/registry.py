@@ -19,10 +19,8 @@ from autorl_nav.policies.base import Policy
 from autorl_nav.policies.dwa import dwa_policy
 from autorl_nav.policies.guided import prm_rl
 from autorl_nav.policies.networks import actor_apply, to_env_action
-from autorl_nav.policies.saved import PolicyFileError, load_policy, pair_paths
+from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, PolicyFileError, load_policy, pair_paths, policy_file
 
-BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
-BUNDLED_FILES = {"bc": "bc_p2p", "ddpg-hand": "ddpg_hand_p2p", "ddpg-hand-pf": "ddpg_hand_pf"}  # name -> file stem
 
 
 @dataclass(frozen=True)
@@ -91,19 +89,12 @@ def policy_names() -> list[str]:
 
 
 def saved_file(name_or_path: str | Path) -> Path:
-    """The saved policy file (stem) behind a bundled name, autorl:RUN_DIR (a search's best) or a path; ValueError
-    naming what is missing."""
-    spec = str(name_or_path)
-    if spec in BUNDLED_FILES:
-        return BUNDLED / BUNDLED_FILES[spec]
-    path = Path(spec[len("autorl:"):]) / "best_policy" if spec.startswith("autorl:") else Path(spec)
-    npz, js, _ = pair_paths(path)
-    if not (npz.exists() or js.exists()):
-        kind = ("a classical policy, not a saved network" if spec in REGISTRY else
-                "no best policy of a finished autorl-nav search" if spec.startswith("autorl:") else "no saved policy file")
-        raise ValueError(f"{spec}: {kind} ({npz} / {js}); saved ones: {sorted(BUNDLED_FILES)}, a file path, "
-                         f"or autorl:RUN_DIR")
-    return path
+    """The saved policy file (stem) behind a bundled name, autorl:RUN_DIR or a path (policies/saved.policy_file);
+    ValueError naming what is missing, and saying so when the name is a classical policy."""
+    if str(name_or_path) in REGISTRY and str(name_or_path) not in BUNDLED_FILES:
+        raise ValueError(f"{name_or_path}: a classical policy, not a saved network; saved ones: "
+                         f"{sorted(BUNDLED_FILES)}, a file path, or autorl:RUN_DIR")
+    return policy_file(name_or_path)
 
 
 def make_policy(name_or_path: str | Path) -> tuple[EnvConfig, Policy]:

@@ -23,6 +23,8 @@ import numpy as np
 
 FORMAT = "autorl-nav-policy"
 VERSION = 1
+BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
+BUNDLED_FILES = {"bc": "bc_p2p", "ddpg-hand": "ddpg_hand_p2p", "ddpg-hand-pf": "ddpg_hand_pf"}  # name -> file stem
 
 
 class PolicyFileError(ValueError):
@@ -250,3 +252,18 @@ def load_policy(path: str | Path) -> NumpyActor:
         a.setflags(write=False)
     return NumpyActor(layers, scale, arrays["action_low"], arrays["action_high"], dict(doc["config"]),
                       dict(doc.get("meta") or {}))
+
+
+def policy_file(spec: str | Path) -> Path:
+    """The saved policy file (stem) behind a bundled name, autorl:RUN_DIR (a search's best) or a path;
+    PolicyFileError naming what is missing."""
+    spec = str(spec)
+    if spec in BUNDLED_FILES:
+        return BUNDLED / BUNDLED_FILES[spec]
+    path = Path(spec[len("autorl:"):]) / "best_policy" if spec.startswith("autorl:") else Path(spec)
+    npz, js, _ = pair_paths(path)
+    if not (npz.exists() or js.exists()):
+        kind = "no best policy of a finished autorl-nav search" if spec.startswith("autorl:") else "no saved policy file"
+        raise PolicyFileError(f"{spec}: {kind} ({npz} / {js}); saved ones: {sorted(BUNDLED_FILES)}, a file path, "
+                              f"or autorl:RUN_DIR")
+    return path

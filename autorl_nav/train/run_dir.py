@@ -26,6 +26,9 @@ def config_dict(cfg: TrainConfig) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(cfg)))
 
 
+DEPLOY_PARAMS = ("goal_radius", "eval_goal_radius", "wp_spacing", "wp_radius")  # EnvParams a deployed policy needs
+
+
 def hparams_dict(hp: Hparams) -> dict:
     """Population hparams as nested lists (agent axis first)."""
     env = {k: np.asarray(v).tolist() for k, v in hp.env._asdict().items()}
@@ -131,8 +134,9 @@ class RunDir:
         env = self.cfg.env
         low, high = np.array([env.v_min, -env.w_max]), np.array([env.v_max, env.w_max])
         actor = jax.tree.map(lambda a: np.asarray(a[i]), actors)
+        task = {k: float(np.asarray(getattr(self.hp.env, k))[i]) for k in DEPLOY_PARAMS}
         return save_policy(self.root / "policies" / name, actor, obs_scale(env), low, high, dataclasses.asdict(env),
-                           meta={"agent": i, **meta})
+                           meta={"agent": i, "env_params": task, **meta})
 
     def save_best(self, state, history: list) -> None:
         """After an evaluation: agent i's actor as policies/agent_<i>_best when its objective beat every earlier one

@@ -1,0 +1,86 @@
+"""autorl_nav_node for ROS 2 (rclpy): the same shell as the ROS 1 node (deploy/ros_shell), on rclpy's API.
+
+Importable only where rclpy exists (a sourced ROS 2 install). UNTESTED here: our CI machines have no ROS 2
+(Debian ships ROS 1 only); the shared logic under it (NavCore, Shell) is tested through the ROS 1 node.
+Run: `python -m autorl_nav.deploy.ros2_node --ros-args -p policy:=ddpg-hand -p pose_topic:=/odom`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
+from nav_msgs.msg import Odometry, Path as PathMsg
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from autorl_nav.deploy.ros_shell import CONTROL_PERIOD, PARAMS, WATCHDOG_PERIOD, Shell, make_core
+
+POSE_MSG = {"odometry": Odometry, "pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped}
+
+
+class Ros2Shell(Shell):
+    """The shell on a node's clock, publisher and logger."""
+
+    def __init__(self, node: Node, core, pose_type: str, cmd_pub, status_pub):
+        super().__init__(core, pose_type)
+        self.node, self.cmd_pub, self.status_pub = node, cmd_pub, status_pub
+
+    def now(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def publish(self, v: float, omega: float) -> None:
+        msg = Twist()
+        msg.linear.x, msg.angular.z = float(v), float(omega)
+        self.cmd_pub.publish(msg)
+
+    def warn(self, text: str) -> None:
+        self.node.get_logger().warn(text, throttle_duration_sec=2.0)
+
+    def on_status(self, status: str) -> None:
+        self.node.get_logger().info(f"autorl_nav_node: {status}")
+        self.status_pub.publish(String(data=status))
+
+
+def main(args=None) -> int:
+    """Spin the node until shutdown (Ctrl-C), then command zero; 2 for a bad parameter or policy."""
+    rclpy.init(args=args)
+    node = Node("autorl_nav_node")
+    for name, default in PARAMS.items():
+        node.declare_parameter(name, default)
+    param = lambda name: node.get_parameter(name).value
+    try:
+        core = make_core(param)
+    except ValueError as e:
+        node.get_logger().fatal(f"autorl_nav_node: {e}")
+        node.destroy_node()
+        rclpy.shutdown()
+        return 2
+    latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+    shell = Ros2Shell(node, core, param("pose_type"), node.create_publisher(Twist, param("cmd_vel_topic"), 1),
+                      node.create_publisher(String, "~/status", latched))
+    node.create_subscription(LaserScan, param("scan_topic"), shell.scan_cb, qos_profile_sensor_data)
+    node.create_subscription(POSE_MSG[param("pose_type")], param("pose_topic"), shell.pose_cb, 10)
+    if core.ctl.task == "p2p":
+        node.create_subscription(PoseStamped, param("goal_topic"), shell.goal_cb, 1)
+    else:
+        node.create_subscription(PathMsg, param("path_topic"), shell.path_cb, 1)
+    node.create_timer(CONTROL_PERIOD, shell.control_cb)
+    node.create_timer(WATCHDOG_PERIOD, shell.watchdog_cb)
+    shell.on_status("idle")
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        shell.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""What the ROS 1 and ROS 2 nodes share: their parameters, message conversion and callbacks around NavCore.
+
+ROS 1 and ROS 2 messages have the same fields (sensor_msgs/LaserScan, nav_msgs/Odometry, nav_msgs/Path,
+geometry_msgs/PoseStamped, PoseWithCovarianceStamped, Twist), so one shell serves both; a node subclasses it
+with its clock, publisher and logger (deploy/ros1_node.py, deploy/ros2_node.py). Without TF the goal or path
+must be in the pose's frame: a pose in another frame than the goal in force is ignored (so it goes stale and the
+robot stops) and said so.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autorl_nav.deploy.controller import Controller
+from autorl_nav.deploy.node_core import Command, Limits, NavCore
+
+PARAMS = {  # node parameter -> default (topic names are relative, so a namespace or remapping moves them)
+    "policy": "",  # saved policy file, bundled name (ddpg-hand, bc, ...) or autorl:RUN_DIR; required
+    "scan_topic": "scan",
+    "pose_topic": "odom",
+    "pose_type": "odometry",  # odometry (nav_msgs/Odometry), pose (PoseStamped), pose_with_covariance (amcl_pose)
+    "goal_topic": "/move_base_simple/goal",  # geometry_msgs/PoseStamped, as RViz's "2D Nav Goal" sends it
+    "path_topic": "path",  # nav_msgs/Path, for a PF policy
+    "cmd_vel_topic": "cmd_vel",
+    "goal_tolerance": 0.0,  # [m]; 0: the policy's evaluation goal radius
+    "scan_timeout": 0.3,  # [s]
+    "pose_timeout": 0.3,  # [s]
+    "max_blind": 8,
+    "scan_angle_offset": 0.0,  # [rad] yaw of the scanner on the base
+    "wp_spacing": 0.0,  # [m] PF; 0: as trained
+    "wp_radius": 0.0,  # [m] PF; 0: as trained
+}
+POSE_TYPES = ("odometry", "pose", "pose_with_covariance")
+CONTROL_PERIOD = 0.2  # [s] the policy's 5 Hz
+WATCHDOG_PERIOD = 0.05  # [s] how often stale inputs are checked while driving
+
+
+def yaw_of(q) -> float:
+    """Yaw [rad] of a geometry_msgs/Quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def pose_of(msg, pose_type: str):
+    """(x, y, yaw) [m, m, rad] of an Odometry, PoseStamped or PoseWithCovarianceStamped message."""
+    pose = msg.pose.pose if pose_type in ("odometry", "pose_with_covariance") else msg.pose
+    return pose.position.x, pose.position.y, yaw_of(pose.orientation)
+
+
+def path_of(msg) -> np.ndarray:
+    """(V, 2) [m] vertices of a nav_msgs/Path."""
+    return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], np.float64).reshape(-1, 2)
+
+
+def make_core(param) -> NavCore:
+    """The NavCore configured by param(name) -> value (defaults in PARAMS); ValueError naming a bad parameter."""
+    if not param("policy"):
+        raise ValueError("parameter policy is required: a saved policy file, a bundled name or autorl:RUN_DIR")
+    if param("pose_type") not in POSE_TYPES:
+        raise ValueError(f"parameter pose_type={param('pose_type')!r}: one of {POSE_TYPES}")
+    ctl = Controller(param("policy"), wp_spacing=param("wp_spacing") or None, wp_radius=param("wp_radius") or None)
+    limits = Limits(goal_tolerance=param("goal_tolerance") or None, scan_timeout=float(param("scan_timeout")),
+                    pose_timeout=float(param("pose_timeout")), max_blind=int(param("max_blind")),
+                    scan_angle_offset=float(param("scan_angle_offset")))
+    return NavCore(ctl, limits)
+
+
+class Shell:
+    """Callbacks from messages to a NavCore; a node supplies now() [s], publish(v, omega) and warn(text)."""
+
+    def __init__(self, core: NavCore, pose_type: str):
+        self.core, self.pose_type = core, pose_type
+        self.goal_frame: str | None = None
+        self.status = "idle"
+
+    def now(self) -> float:
+        raise NotImplementedError
+
+    def publish(self, v: float, omega: float) -> None:
+        raise NotImplementedError
+
+    def warn(self, text: str) -> None:
+        raise NotImplementedError
+
+    def on_status(self, status: str) -> None:
+        """Called when the status changes (a node logs and publishes it)."""
+
+    def scan_cb(self, msg) -> None:
+        """A sensor_msgs/LaserScan."""
+        self.core.on_scan(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, self.now())
+
+    def pose_cb(self, msg) -> None:
+        """The robot's pose (message type per pose_type), used only in the goal's frame."""
+        frame = msg.header.frame_id
+        if self.goal_frame and frame and frame != self.goal_frame:
+            self.warn(f"pose in frame {frame!r}, the goal in {self.goal_frame!r}: ignored (no TF here)")
+            return
+        self.core.on_pose(*pose_of(msg, self.pose_type), self.now())
+
+    def goal_cb(self, msg) -> None:
+        """A geometry_msgs/PoseStamped goal (P2P)."""
+        try:
+            self.core.on_goal(msg.pose.position.x, msg.pose.position.y)
+            self.goal_frame = msg.header.frame_id
+        except ValueError as e:
+            self.warn(f"goal ignored: {e}")
+
+    def path_cb(self, msg) -> None:
+        """A nav_msgs/Path (PF), starting at the robot."""
+        try:
+            self.core.on_path(path_of(msg))
+            self.goal_frame = msg.header.frame_id
+        except ValueError as e:
+            self.warn(f"path ignored: {e}")
+
+    def _send(self, cmd: Command | None) -> None:
+        if cmd is None:
+            return
+        if cmd.publish:
+            self.publish(cmd.v, cmd.omega)
+        if cmd.status != self.status:
+            self.status = cmd.status
+            if cmd.status == "bad_scan":
+                self.warn(self.core.scan_problem)
+            self.on_status(cmd.status)
+
+    def control_cb(self, *_) -> None:
+        """The 5 Hz control tick."""
+        self._send(self.core.control(self.now()))
+
+    def watchdog_cb(self, *_) -> None:
+        """The 20 Hz check for inputs gone stale while driving."""
+        self._send(self.core.watchdog(self.now()))
+
+    def shutdown(self) -> None:
+        """Stop the robot: a zero twist whatever the state."""
+        self.publish(0.0, 0.0)
