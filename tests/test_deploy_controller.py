@@ -69,8 +69,6 @@ def test_the_controller_repeats_the_simulated_policy(name, seed):
 
 
 def test_the_controller_refuses_what_it_cannot_drive():
-    with pytest.raises(ValueError, match="wp_spacing and wp_radius"):
-        Controller(str(BUNDLED / "ddpg_hand_pf"))
     p2p = Controller(str(BUNDLED / "ddpg_hand_p2p"))
     with pytest.raises(ValueError, match="no goal or path yet"):
         p2p.command(np.full(64, 5.0), np.zeros(3))

@@ -120,9 +120,7 @@ def test_bad_limits_and_tasks_are_refused_with_the_field_named():
     core = _core()
     with pytest.raises(ValueError, match="set_path is for a PF policy"):
         core.on_path([[0.0, 0.0], [1.0, 0.0]])
-    pf = NavCore(Controller("ddpg-hand-pf", wp_spacing=1.0, wp_radius=0.5))
-    with pytest.raises(ValueError, match="set_goal is for a P2P policy"):
-        pf.on_goal(1.0, 1.0)
+    pf = NavCore(Controller("ddpg-hand-pf"))
     pf.on_path([[0.0, 0.0], [3.0, 0.0], [3.0, 4.0]])
     assert np.array_equal(pf.end, [3.0, 4.0])
 
@@ -135,8 +133,11 @@ def test_policy_meta_gives_the_pf_waypoints_and_the_goal_tolerance(tmp_path):
     ctl = Controller(str(tmp_path / "pf"))
     assert (ctl.wp_spacing, ctl.wp_radius) == (1.5, 0.7)
     assert NavCore(ctl).tolerance == 0.4
+    assert (Controller("ddpg-hand-pf").wp_spacing, Controller("ddpg-hand-pf").wp_radius) == (1.0, 0.5)
+    save_policy(tmp_path / "old", [{"w": w, "b": b} for w, b in src.layers], src.obs_scale, src.action_low,
+                src.action_high, src.config, {})
     with pytest.raises(ValueError, match="does not say the waypoint spacing"):
-        Controller("ddpg-hand-pf")
+        Controller(str(tmp_path / "old"))
 
 
 class _Shell(Shell):

@@ -18,7 +18,7 @@ CFG = TrainConfig(env=make_config("p2p"), n_envs=4, buffer_size=2_000, batch_siz
 
 
 def _run(tmp, room_world, **kw):
-    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=3e-4)])
+    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=3e-4, eval_goal_radius=0.4)])
     keys = jax.random.split(jax.random.key(0), 2)
     return loop.train(CFG, hp, keys, out_dir=tmp, world=room_world, progress=False, **kw)
 
@@ -35,6 +35,9 @@ def test_run_directory_holds_curves_checkpoint_policies_and_summary(tmp_path, ro
     actor = load_policy(tmp_path / "policies" / "agent_0")
     obs = np.zeros(CFG.env.obs_dim, np.float32)
     assert actor.act(obs).shape == (2,)
+    deployed = load_policy(tmp_path / "policies" / "agent_1").meta["env_params"]  # what deploy.Controller reads
+    assert deployed == pytest.approx({"goal_radius": 0.25, "eval_goal_radius": 0.4, "wp_spacing": 1.0,
+                                      "wp_radius": 0.5})
     assert json.loads((tmp_path / "summary.json").read_text())["agents"] == 2
 
 
