@@ -152,12 +152,6 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
         optuna.load_study(study_name="autorl-phase1", storage=f"sqlite:///{out / 'study.db'}").user_attrs["reeval"])
 
 
-def test_same_seed_same_trials_and_objectives(reference, tmp_path):
-    out, _ = reference
-    _search(tmp_path)
-    assert _trials(tmp_path) == _trials(out)
-
-
 @pytest.mark.parametrize("halving", [False, True])
 def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(request, tmp_path, halving):
     out, _ = request.getfixturevalue("halving_reference" if halving else "reference")
@@ -266,7 +260,9 @@ def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
     assert got == _trials(out)
 
 
-def test_two_worker_processes_give_the_in_process_trials(reference, tmp_path):
+def test_same_seed_same_trials_with_two_worker_processes(reference, tmp_path):
+    """Same seed, same trials and objectives: a second search, in two worker processes, repeats the in-process
+    reference exactly (which trials share a population never depends on the executor)."""
     out, _ = reference
     _search(tmp_path, "--workers", "2")
     assert _trials(tmp_path) == _trials(out)
