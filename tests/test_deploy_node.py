@@ -99,9 +99,9 @@ def test_blind_and_unusable_scanners_stop_the_robot():
     assert core.control(0.0).status == "blind"
     narrow = np.ones(91)
     core.on_scan(narrow, -math.pi / 4, math.radians(1.0), 0.05, 20.0, 0.1)
-    assert core.control(0.1).status == "bad_scan" and "cannot see" in core.scan_problem
+    assert core.control(0.1).status == "bad_scan" and "cannot see" in core.scan_error
     _feed(core, 0.2)
-    assert core.control(0.2).status == "driving" and core.scan_problem is None
+    assert core.control(0.2).status == "driving" and core.scan_error is None
 
 
 def test_the_mounting_offset_turns_the_scan():

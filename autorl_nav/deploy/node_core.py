@@ -65,7 +65,7 @@ class NavCore:
         self.tolerance = limits.goal_tolerance or trained.get("eval_goal_radius", DEFAULT_GOAL_TOLERANCE)
         self.lock = threading.Lock()
         self.scan: tuple[Resampled, float] | None = None  # (resampled, arrival time [s])
-        self.scan_error: str | None = None
+        self.scan_error: str | None = None  # the last scan's ScanError message (it cannot feed the policy)
         self.pose: tuple[np.ndarray, float] | None = None  # ((x, y, yaw) [m, m, rad], arrival time [s])
         self.end: np.ndarray | None = None  # (2,) goal or path end [m]; None: no goal in force
         self.moving = False  # the last published command was not a zero
@@ -145,8 +145,3 @@ class NavCore:
         with self.lock:
             reason = self._stop_reason(now) if self.moving else None
             return self._stop(reason) if reason else None
-
-    @property
-    def scan_problem(self) -> str | None:
-        """The last scan's ScanError message (a scanner that cannot feed the policy), or None."""
-        return self.scan_error

@@ -10,6 +10,7 @@ robot stops) and said so.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -73,14 +74,18 @@ class Shell:
         self.core, self.pose_type = core, pose_type
         self.goal_frame: str | None = None
         self.status = "idle"
+        self.lock = threading.Lock()  # a decision and its publishing are one step (the timers run in threads)
 
     def now(self) -> float:
+        """The node's clock [s]."""
         raise NotImplementedError
 
     def publish(self, v: float, omega: float) -> None:
+        """Send a Twist: linear.x = v [m/s], angular.z = omega [rad/s]."""
         raise NotImplementedError
 
     def warn(self, text: str) -> None:
+        """Log a warning (throttled)."""
         raise NotImplementedError
 
     def on_status(self, status: str) -> None:
@@ -115,6 +120,7 @@ class Shell:
             self.warn(f"path ignored: {e}")
 
     def _send(self, cmd: Command | None) -> None:
+        """Publish a decision if it says so, and report a change of status."""
         if cmd is None:
             return
         if cmd.publish:
@@ -122,17 +128,20 @@ class Shell:
         if cmd.status != self.status:
             self.status = cmd.status
             if cmd.status == "bad_scan":
-                self.warn(self.core.scan_problem)
+                self.warn(self.core.scan_error)
             self.on_status(cmd.status)
 
     def control_cb(self, *_) -> None:
         """The 5 Hz control tick."""
-        self._send(self.core.control(self.now()))
+        with self.lock:
+            self._send(self.core.control(self.now()))
 
     def watchdog_cb(self, *_) -> None:
         """The 20 Hz check for inputs gone stale while driving."""
-        self._send(self.core.watchdog(self.now()))
+        with self.lock:
+            self._send(self.core.watchdog(self.now()))
 
     def shutdown(self) -> None:
         """Stop the robot: a zero twist whatever the state."""
-        self.publish(0.0, 0.0)
+        with self.lock:
+            self.publish(0.0, 0.0)
