@@ -8,9 +8,11 @@ import importlib.util
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
+import urllib.request
 import uuid
 from pathlib import Path
 
@@ -298,3 +300,42 @@ def test_the_quick_preset_beats_its_hand_tuned_trial_in_the_training_building(tm
     summary = json.loads((tmp_path / "summary.json").read_text())
     best, hand = summary["phase2"]["reeval"], summary["phase1"]["seeded_reeval"]
     assert best["objective"] - 2 * best["objective_se"] > hand["objective"]
+
+
+def test_optuna_dashboard_shows_the_study(reference):
+    """`optuna-dashboard sqlite:///OUT/study.db` (the README's command) serves both phases with their trials."""
+    exe = Path(sys.executable).parent / "optuna-dashboard"  # installed beside this Python by the test extra
+    if not exe.exists():
+        if NEED:
+            pytest.fail(f"{exe} not found: the test extra installs optuna-dashboard")
+        pytest.skip("optuna-dashboard is not installed")
+    out, _ = reference
+    port = _free_port()
+    server = subprocess.Popen([str(exe), f"sqlite:///{out / 'study.db'}", "--port", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline, studies = time.time() + 60, None
+        while studies is None:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/studies", timeout=5) as r:
+                    studies = json.load(r)["study_summaries"]
+            except OSError:
+                assert server.poll() is None and time.time() < deadline, server.stderr.read().decode()[-2000:]
+                time.sleep(0.5)
+        ids = {s["study_name"]: s["study_id"] for s in studies}
+        assert set(ids) == {"autorl-phase1", "autorl-phase2"}
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/studies/{ids['autorl-phase1']}?after=0",
+                                    timeout=10) as r:
+            trials = json.load(r)["trials"]
+        assert len(trials) == 5 and all(t["state"] == "Complete" for t in trials)
+        assert {"objective_se", "policy"} <= {a["key"] for a in trials[0]["user_attrs"]}
+    finally:
+        server.terminate()
+        server.wait(timeout=20)
+
+
+def _free_port() -> int:
+    """A TCP port free on 127.0.0.1 now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
