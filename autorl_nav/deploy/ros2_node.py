@@ -12,6 +12,7 @@ import sys
 import rclpy
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
 from nav_msgs.msg import Odometry, Path as PathMsg
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
@@ -47,7 +48,12 @@ class Ros2Shell(Shell):
 
 def main(args=None) -> int:
     """Spin the node until shutdown (Ctrl-C), then command zero; 2 for a bad parameter or policy."""
-    rclpy.init(args=args)
+    try:  # Ctrl-C raises KeyboardInterrupt with the context still up, so the zero twist can go out (Humble+)
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except ImportError:
+        rclpy.init(args=args)
     node = Node("autorl_nav_node")
     for name, default in PARAMS.items():
         node.declare_parameter(name, default)
@@ -73,10 +79,13 @@ def main(args=None) -> int:
     shell.on_status("idle")
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        shell.shutdown()
+        try:
+            shell.shutdown()
+        except Exception as e:  # noqa: BLE001 - a context already shut down; say so rather than hide it
+            print(f"autorl_nav_node: could not publish the zero twist at shutdown: {e}", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
