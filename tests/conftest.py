@@ -6,10 +6,6 @@ import tempfile
 import pytest
 
 os.environ.setdefault("AUTORL_NAV_CACHE", os.path.join(tempfile.gettempdir(), "autorl_nav_test_cache"))
-# The suite is compile-bound (hundreds of XLA programs, each run briefly): the CPU backend at LLVM -O0 compiles a
-# tiny search 30 % faster. Set before JAX is imported; the processes the tests start inherit it.
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 from autorl_nav.env.world_cache import get_world  # noqa: E402
 from autorl_nav.sim.grid import WorldConfig  # noqa: E402
