@@ -22,7 +22,6 @@ from autorl_nav.policies.networks import actor_apply, to_env_action
 from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, PolicyFileError, load_policy, pair_paths, policy_file
 
 
-
 @dataclass(frozen=True)
 class Entry:
     """A named policy: its task, what it is, and how to build it."""
