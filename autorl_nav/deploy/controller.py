@@ -75,7 +75,8 @@ class Controller:
         if len(v) < 2:
             raise ValueError(f"a path needs at least 2 vertices, got {len(v)}")
         cfg = self.actor.config
-        self.targets = v if cfg.get("pf_targets") == "vertices" else densify(v, self.wp_spacing, int(cfg["max_waypoints"]))
+        dense = cfg.get("pf_targets") != "vertices"
+        self.targets = densify(v, self.wp_spacing, int(cfg["max_waypoints"])) if dense else v
         self.next_wp = 0
         self.reset_history()
 

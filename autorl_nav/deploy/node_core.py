@@ -67,7 +67,7 @@ class NavCore:
         self.scan: tuple[Resampled, float] | None = None  # (resampled, arrival time [s])
         self.scan_error: str | None = None  # the last scan's ScanError message (it cannot feed the policy)
         self.pose: tuple[np.ndarray, float] | None = None  # ((x, y, yaw) [m, m, rad], arrival time [s])
-        self.end: np.ndarray | None = None  # (2,) goal or path end [m]; None: no goal in force
+        self.active = False  # a goal or path is in force
         self.moving = False  # the last published command was not a zero
         self.rest = "idle"  # status with no goal in force: "idle", or "reached" after a goal
 
@@ -93,13 +93,18 @@ class NavCore:
         """A new P2P goal [m] (ValueError for a PF policy)."""
         with self.lock:
             self.ctl.set_goal([x, y])
-            self.end = np.array([x, y], np.float64)
+            self.active = True
 
     def on_path(self, vertices) -> None:
         """A new PF path (V, 2) [m] starting at the robot (ValueError for a P2P policy or fewer than 2 vertices)."""
         with self.lock:
             self.ctl.set_path(vertices)
-            self.end = np.asarray(vertices, np.float64).reshape(-1, 2)[-1]
+            self.active = True
+
+    @property
+    def end(self) -> np.ndarray:
+        """(2,) the last goal or the last path's end [m] (the controller's last target)."""
+        return self.ctl.targets[-1]
 
     def _stop_reason(self, now: float) -> str | None:
         """Why the robot may not drive now (a STOP_REASONS entry), or None."""
@@ -118,7 +123,7 @@ class NavCore:
 
     def _stop(self, status: str) -> Command:
         """A zero command, published if the robot may be moving or a goal is in force."""
-        publish = self.moving or self.end is not None
+        publish = self.moving or self.active
         self.moving = False
         self.ctl.reset_history()
         return Command(0.0, 0.0, status, publish)
@@ -126,7 +131,7 @@ class NavCore:
     def control(self, now: float) -> Command:
         """The command of one control period (call at the policy's 5 Hz)."""
         with self.lock:
-            if self.end is None:
+            if not self.active:
                 return Command(0.0, 0.0, self.rest, False)
             reason = self._stop_reason(now)
             if reason:
@@ -134,7 +139,7 @@ class NavCore:
             pose = self.pose[0]
             if np.hypot(*(pose[:2] - self.end)) <= self.tolerance or self.ctl.done:
                 cmd = self._stop("reached")
-                self.end, self.rest = None, "reached"
+                self.active, self.rest = False, "reached"
                 return cmd
             v, w = self.ctl.command(self.scan[0].ranges, pose)
             self.moving = True

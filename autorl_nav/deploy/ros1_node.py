@@ -60,9 +60,7 @@ class Ros1Shell(Shell):
 def main() -> int:
     """Run the node until ROS shuts it down; 2 (with a logged reason) for a bad parameter or policy."""
     rospy = import_rospy()
-    from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
-    from nav_msgs.msg import Odometry, Path as PathMsg
-    from sensor_msgs.msg import LaserScan
+    from geometry_msgs.msg import Twist
     from std_msgs.msg import String
 
     rospy.init_node("autorl_nav_node")
@@ -72,16 +70,10 @@ def main() -> int:
     except ValueError as e:  # PolicyFileError, ScanError and bad parameters are ValueErrors
         rospy.logfatal(f"autorl_nav_node: {e}")
         return 2
-    pose_type = param("pose_type")
-    shell = Ros1Shell(rospy, core, pose_type, rospy.Publisher(param("cmd_vel_topic"), Twist, queue_size=1),
+    shell = Ros1Shell(rospy, core, param("pose_type"), rospy.Publisher(param("cmd_vel_topic"), Twist, queue_size=1),
                       rospy.Publisher("~status", String, queue_size=1, latch=True))
-    pose_msg = {"odometry": Odometry, "pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped}
-    rospy.Subscriber(param("scan_topic"), LaserScan, shell.scan_cb, queue_size=1)
-    rospy.Subscriber(param("pose_topic"), pose_msg[pose_type], shell.pose_cb, queue_size=1)
-    if core.ctl.task == "p2p":
-        rospy.Subscriber(param("goal_topic"), PoseStamped, shell.goal_cb, queue_size=1)
-    else:
-        rospy.Subscriber(param("path_topic"), PathMsg, shell.path_cb, queue_size=1)
+    for topic, message, callback in shell.inputs(param):
+        rospy.Subscriber(topic, message, callback, queue_size=1)
     rospy.on_shutdown(shell.shutdown)
     rospy.Timer(rospy.Duration(CONTROL_PERIOD), shell.control_cb)
     rospy.Timer(rospy.Duration(WATCHDOG_PERIOD), shell.watchdog_cb)

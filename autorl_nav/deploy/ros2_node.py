@@ -10,17 +10,13 @@ from __future__ import annotations
 import sys
 
 import rclpy
-from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
-from nav_msgs.msg import Odometry, Path as PathMsg
+from geometry_msgs.msg import Twist
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, qos_profile_sensor_data
-from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from autorl_nav.deploy.ros_shell import CONTROL_PERIOD, PARAMS, WATCHDOG_PERIOD, Shell, make_core
-
-POSE_MSG = {"odometry": Odometry, "pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped}
 
 
 class Ros2Shell(Shell):
@@ -68,12 +64,8 @@ def main(args=None) -> int:
     latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
     shell = Ros2Shell(node, core, param("pose_type"), node.create_publisher(Twist, param("cmd_vel_topic"), 1),
                       node.create_publisher(String, "~/status", latched))
-    node.create_subscription(LaserScan, param("scan_topic"), shell.scan_cb, qos_profile_sensor_data)
-    node.create_subscription(POSE_MSG[param("pose_type")], param("pose_topic"), shell.pose_cb, 10)
-    if core.ctl.task == "p2p":
-        node.create_subscription(PoseStamped, param("goal_topic"), shell.goal_cb, 1)
-    else:
-        node.create_subscription(PathMsg, param("path_topic"), shell.path_cb, 1)
+    for topic, message, callback in shell.inputs(param):  # the scan with the sensor-data QoS (best effort)
+        node.create_subscription(message, topic, callback, qos_profile_sensor_data if callback == shell.scan_cb else 1)
     node.create_timer(CONTROL_PERIOD, shell.control_cb)
     node.create_timer(WATCHDOG_PERIOD, shell.watchdog_cb)
     shell.on_status("idle")

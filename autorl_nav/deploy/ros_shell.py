@@ -91,6 +91,19 @@ class Shell:
     def on_status(self, status: str) -> None:
         """Called when the status changes (a node logs and publishes it)."""
 
+    def inputs(self, param) -> list[tuple[str, type, object]]:
+        """(topic, message class, callback) of each topic the node subscribes to: the scan, the pose, and the goal
+        (P2P) or the path (PF). The message classes have the same modules in ROS 1 and ROS 2."""
+        from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+        from nav_msgs.msg import Odometry, Path
+        from sensor_msgs.msg import LaserScan
+
+        pose = {"odometry": Odometry, "pose": PoseStamped, "pose_with_covariance": PoseWithCovarianceStamped}
+        target = ((param("goal_topic"), PoseStamped, self.goal_cb) if self.core.ctl.task == "p2p" else
+                  (param("path_topic"), Path, self.path_cb))
+        return [(param("scan_topic"), LaserScan, self.scan_cb),
+                (param("pose_topic"), pose[self.pose_type], self.pose_cb), target]
+
     def scan_cb(self, msg) -> None:
         """A sensor_msgs/LaserScan."""
         self.core.on_scan(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, self.now())
