@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autorl_nav.policies.saved import NumpyActor, load_policy
+from autorl_nav.policies.saved import NumpyActor, load_policy, replace_file
 
 OPSET = 17
 
@@ -57,7 +57,5 @@ def export_onnx(policy: str | os.PathLike, out: str | os.PathLike) -> Path:
     model = actor_model(load_policy(policy))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_bytes(model.SerializeToString())
-    os.replace(tmp, out)
+    replace_file(out, model.SerializeToString())
     return out

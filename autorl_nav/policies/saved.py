@@ -72,6 +72,17 @@ def _write_temp(folder: Path, name: str, write) -> Path:
     return Path(tmp)
 
 
+def replace_file(path: str | Path, data: bytes) -> None:
+    """Write data to path whole: a hidden temp file beside it, flushed to disk, then a rename."""
+    path = Path(path)
+    tmp = _write_temp(path.parent, path.name, lambda f: f.write(data))
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def _sha256(path: Path) -> str | None:
     """Hex sha256 of a file's bytes (streamed), or None if it cannot be read."""
     try:

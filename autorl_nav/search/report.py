@@ -14,6 +14,8 @@ from pathlib import Path
 import optuna
 from optuna.trial import TrialState
 
+from autorl_nav.policies.saved import replace_file
+
 COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "objective_se", "success", "collision",
            "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "seeded", "wall_s",
            "policy", "error")
@@ -21,9 +23,7 @@ COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "obje
 
 def replace_text(path: Path, text: str) -> None:
     """Write text to path through a temporary file and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    replace_file(path, text.encode())
 
 
 def best_trial(study: optuna.Study):
