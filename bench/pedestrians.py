@@ -1,5 +1,5 @@
-"""P2P env steps/s with 40 pedestrians against none (batch 1024, willow_garage), and pysocialforce stepping one
-40-pedestrian scene, in the same run; prints one JSON line.
+"""P2P env steps/s with 40 pedestrians against none (batch 1024, willow_garage; calls of the two envs alternate), and
+pysocialforce stepping one 40-pedestrian scene, in the same run; prints one JSON line.
 
 Run from the repository root: python bench/pedestrians.py   (progress goes to stderr; needs the test extra)
 pysocialforce runs in a subprocess of its own (its numba LLVM stays out of the process that runs XLA).
@@ -8,6 +8,7 @@ pysocialforce runs in a subprocess of its own (its numba LLVM stays out of the p
 from __future__ import annotations
 
 import json
+import platform
 import statistics
 import subprocess
 import sys
@@ -27,7 +28,7 @@ from autorl_nav.sim.maps import bundled_map_names  # noqa: E402
 from autorl_nav.env.world_cache import get_world  # noqa: E402
 
 MAP, BATCH, PEDS = "willow_garage", 1024, 40
-STEPS, REPEATS = 20, 5  # env steps per jit call, timed calls
+STEPS, REPEATS = 20, 15  # env steps per jit call, timed calls of each env
 PSF_STEPS = 200  # pysocialforce scene steps timed (after 5 untimed)
 
 PSF_SCRIPT = """
@@ -48,13 +49,22 @@ print(json.dumps({"steps_per_s": int(sys.argv[2]) / (time.perf_counter() - t0)})
 """
 
 
+def cpu_name() -> str:
+    """The CPU's model name (Linux), or the platform's processor string."""
+    try:
+        return next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor()
+
+
 def log(msg: str) -> None:
     """Progress to stderr (stdout carries only the JSON line)."""
     print(f"[pedestrians] {msg}", file=sys.stderr, flush=True)
 
 
-def env_rate(n_peds: int, world) -> float:
-    """Median env steps/s of jit(scan(vmap(autoreset_step))) over BATCH robots with n_peds pedestrians each."""
+def env_runner(n_peds: int, world):
+    """(run, carry): a jitted STEPS-step call of scan(vmap(autoreset_step)) over BATCH robots with n_peds pedestrians
+    each, compiled and warmed, and its first carry."""
     env = NavEnv(make_config("p2p", n_pedestrians=n_peds))
     params = make_params("p2p", ped_count=n_peds)
     step = jax.vmap(env.autoreset_step, in_axes=(0, 0, 0, None, None))
@@ -72,20 +82,30 @@ def env_rate(n_peds: int, world) -> float:
 
     state, _ = jax.jit(jax.vmap(env.reset, in_axes=(0, None, None)))(jax.random.split(jax.random.key(0), BATCH),
                                                                       params, world)
-    carry = jax.block_until_ready(run(state, jax.random.key(1)))  # compile
-    rates = []
+    return run, jax.block_until_ready(run(state, jax.random.key(1)))  # compile and warm up
+
+
+def interleaved_rates(world) -> tuple[list[float], list[float]]:
+    """Env steps/s without and with PEDS pedestrians, REPEATS calls each, alternating so that a change in the
+    machine's load falls on both alike."""
+    runners = {n: list(env_runner(n, world)) for n in (0, PEDS)}
+    rates = {n: [] for n in runners}
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        carry = jax.block_until_ready(run(*carry))
-        rates.append(STEPS * BATCH / (time.perf_counter() - t0))
-    log(f"{n_peds} pedestrians: {statistics.median(rates):,.0f} env steps/s (median of {REPEATS})")
-    return statistics.median(rates)
+        for n, runner in runners.items():
+            t0 = time.perf_counter()
+            runner[1] = jax.block_until_ready(runner[0](*runner[1]))
+            rates[n].append(STEPS * BATCH / (time.perf_counter() - t0))
+    for n, r in rates.items():
+        log(f"{n} pedestrians: {statistics.median(r):,.0f} env steps/s (median of {REPEATS})")
+    return rates[0], rates[PEDS]
 
 
 def main() -> None:
     """Time both, print the JSON line."""
     world = get_world(MAP)
-    bare, crowded = env_rate(0, world), env_rate(PEDS, world)
+    bare_rates, crowded_rates = interleaved_rates(world)
+    bare, crowded = statistics.median(bare_rates), statistics.median(crowded_rates)
+    kept = [c / b for b, c in zip(bare_rates, crowded_rates)]  # neighbouring calls, one of each env
     with tempfile.TemporaryDirectory() as scratch:  # pysocialforce writes a file.log into its working directory
         done = subprocess.run([sys.executable, "-c", PSF_SCRIPT, str(PEDS), str(PSF_STEPS)], capture_output=True,
                               text=True, timeout=600, cwd=scratch)
@@ -101,8 +121,10 @@ def main() -> None:
         log(f"liveness {name}: {live[name]}")
     print(json.dumps({"env_steps_per_s": round(crowded), "batch": BATCH, "pedestrians": PEDS,
                       "pysocialforce_steps_per_s": round(psf_rate, 1), "env_steps_per_s_no_pedestrians": round(bare),
-                      "kept_fraction": round(crowded / bare, 3), "vs_pysocialforce": round(crowded / psf_rate, 1),
-                      "map": MAP, "device": jax.devices()[0].platform, "liveness": live}))
+                      "kept_fraction": round(statistics.median(kept), 3),
+                      "kept_fraction_range": [round(min(kept), 3), round(max(kept), 3)],
+                      "vs_pysocialforce": round(crowded / psf_rate, 1),
+                      "map": MAP, "device": jax.devices()[0].platform, "cpu": cpu_name(), "liveness": live}))
 
 
 if __name__ == "__main__":
