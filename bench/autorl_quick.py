@@ -2,8 +2,9 @@
 
 Prints one JSON line: wall-clock, trials, trials per hour, the best policy's true objective and the hand-tuned
 trial's, both re-evaluated on the same fresh held-out episodes, with standard errors. Appends it to
-bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>/ (plots, trials.csv).
-Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p] [--workers 1] [--seed 0]
+bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>[_halving<ETA>]/ (plots,
+trials.csv). With --halving ETA the search runs successive halving and the line says how many env steps it trained.
+Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p] [--workers 1] [--seed 0] [--halving ETA]
 """
 
 from __future__ import annotations
@@ -30,11 +31,12 @@ def main() -> None:
     ap.add_argument("--map", default="train_gdc3_wing")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--halving", type=int, default=1, metavar="ETA", help="successive halving (1: off)")
     args = ap.parse_args()
-    out = ROOT / "bench" / "out" / f"autorl_{args.preset}"
+    out = ROOT / "bench" / "out" / f"autorl_{args.preset}{f'_halving{args.halving}' if args.halving > 1 else ''}"
     shutil.rmtree(out, ignore_errors=True)
-    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset), out_dir=str(out),
-                              seed=args.seed)
+    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, halving=args.halving),
+                              out_dir=str(out), seed=args.seed)
     executor = LocalExecutor(args.workers)
     try:
         summary = Search(settings).run(executor)
@@ -43,6 +45,8 @@ def main() -> None:
     n = settings.preset.phase1_trials + settings.preset.phase2_trials
     w1, w2 = summary["phase1"], summary["phase2"]
     line = {"preset": args.preset, "task": args.task, "map": args.map, "workers": args.workers, "seed": args.seed,
+            "halving": args.halving, "env_steps_trained": summary["env_steps_trained"],
+            "env_steps_without_halving": summary["env_steps_without_halving"],
             "wall_s": summary["wall_s"], "trials": n, "trials_per_hour": round(3600 * n / summary["wall_s"], 1),
             "steps_per_trial": settings.preset.steps, "reeval_episodes": w1["reeval_episodes"],
             "best_true_objective": w2["reeval"]["objective"], "best_true_objective_se": w2["reeval"]["objective_se"],

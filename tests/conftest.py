@@ -1,4 +1,6 @@
-"""Shared fixtures: small worlds built once per session."""
+"""Shared fixtures: small worlds built once per session, and the tiny reference searches built once per test run;
+the slowest test modules are collected first, so that pytest-xdist's workers (pyproject: -n 2, one module at a
+time) finish together."""
 
 import os
 import tempfile
@@ -10,8 +12,17 @@ os.environ.setdefault("AUTORL_NAV_CACHE", os.path.join(tempfile.gettempdir(), "a
 from autorl_nav.env.world_cache import get_world  # noqa: E402
 from autorl_nav.sim.grid import WorldConfig  # noqa: E402
 from autorl_nav.sim.procedural import empty_room, generate_office  # noqa: E402
+from tests.search_runs import shared_search  # noqa: E402
 
 ROOM_CFG = WorldConfig(path_min_m=5.0, path_max_m=10.0, n_paths=16)
+SLOWEST_FIRST = ("test_search_resume.py", "test_search.py", "test_learning.py", "test_ddpg.py")  # about 12, 10,
+# 5 and 4 minutes of a 2-worker run
+
+
+def pytest_collection_modifyitems(items):
+    """Run the slowest modules first (a stable sort keeps every module's own order)."""
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 @pytest.fixture(scope="session")
@@ -30,3 +41,15 @@ def room_world(room_map):
 def office_world():
     """World of a small procedural office."""
     return get_world(generate_office(24.0, 16.0, seed=3), WorldConfig(n_paths=16))
+
+
+@pytest.fixture(scope="session")
+def reference(tmp_path_factory, worker_id):  # worker_id: pytest-xdist's fixture ('gw0', ..., or 'master')
+    """(out dir, summary) of one uninterrupted tiny search."""
+    return shared_search(tmp_path_factory, worker_id, "reference")
+
+
+@pytest.fixture(scope="session")
+def halving_reference(tmp_path_factory, worker_id):
+    """(out dir, summary) of one uninterrupted tiny search with successive halving."""
+    return shared_search(tmp_path_factory, worker_id, "halving", "--halving")

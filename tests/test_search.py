@@ -1,13 +1,11 @@
-"""The AutoRL search: spaces and their seeded trial, reproducibility, kill-and-resume, bad input, storages and
-executors. Every search here is the tiny one of tests/search_job.py in an empty room, and every search that trains
+"""The AutoRL search: spaces and their seeded trial, outputs, reproducibility, bad input, storages and executors
+(kill-and-resume and failing trials: tests/test_search_resume.py). Every search here is the tiny one of tests/search_job.py in an empty room, and every search that trains
 runs in a fresh `python -m tests.search_job` process: this process never trains or compiles one (in the full suite,
 a long-lived process that had compiled many JAX programs, with PyTorch loaded, crashed inside XLA)."""
 
-import csv
 import importlib.util
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -28,62 +26,10 @@ from autorl_nav.search.spaces import SearchSpaceError, search_spaces, seeded_poi
 from autorl_nav.search.storage import StorageError
 from autorl_nav.train.config import PAPER_WIDTHS, make_hparams
 from tests import search_job
+from tests.search_runs import ROOT, cli, job, search, trials
 
-ROOT = Path(__file__).resolve().parents[1]
 POSTGRES = os.environ.get("AUTORL_NAV_TEST_POSTGRES")  # a PostgreSQL URL; .ci/run starts a server and sets it
 NEED = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: a missing service fails instead of skipping
-
-
-def _trials(out: Path) -> dict:
-    """{(phase, number): (state, params, value, intermediate values)} of a search in out/study.db."""
-    rows = {}
-    for phase in (1, 2):
-        study = optuna.load_study(study_name=f"autorl-phase{phase}", storage=f"sqlite:///{out / 'study.db'}")
-        for t in study.get_trials():
-            rows[(phase, t.number)] = (t.state.name, t.params, t.value, t.intermediate_values)
-    return rows
-
-
-def _job(out: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    """`python -m tests.search_job out *args` to its end (asserted successful; stderr's tail shown otherwise)."""
-    cmd = [sys.executable, "-m", "tests.search_job", str(out), *args]
-    try:
-        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired as err:
-        tail = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) else (err.stderr or "")
-        pytest.fail(f"{' '.join(cmd[1:])} ran past {timeout:g} s; stderr ends:\n{tail[-3000:]}")
-    assert done.returncode == 0, f"{' '.join(cmd[1:])} exited {done.returncode}; stderr ends:\n{done.stderr[-3000:]}"
-    return done
-
-
-def _cli(*args: str) -> tuple[int, str]:
-    """(exit status, stderr) of `autorl-nav *args` in a fresh process (the search command builds its map's world,
-    on the device, before it checks the rest of its input: compiles kept out of this process too)."""
-    done = subprocess.run([sys.executable, "-m", "autorl_nav.cli", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
-    return done.returncode, done.stderr
-
-
-def _search(out: Path, *args: str, storage: str | None = None, timeout: float = 600) -> dict | None:
-    """Run the tiny search in out in a fresh process (search_job's flags in args); its summary, None where it
-    wrote none (--phase1-only)."""
-    _job(out, storage or "-", *args, timeout=timeout)
-    path = out / "summary.json"
-    return json.loads(path.read_text()) if path.exists() else None
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """(out dir, summary) of one uninterrupted tiny search."""
-    out = tmp_path_factory.mktemp("reference")
-    return out, _search(out)
-
-
-@pytest.fixture(scope="module")
-def halving_reference(tmp_path_factory):
-    """(out dir, summary) of one uninterrupted tiny search with successive halving."""
-    out = tmp_path_factory.mktemp("halving")
-    return out, _search(out, "--halving")
 
 
 # --- spaces ---------------------------------------------------------------------------------------------------
@@ -136,11 +82,12 @@ def test_bad_ranges_are_refused_naming_the_parameter(ranges, words):
 # --- the search -----------------------------------------------------------------------------------------------
 def test_a_search_writes_its_trials_policies_and_figures(reference):
     out, summary = reference
-    trials = _trials(out)
-    assert sorted(trials) == [(1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1)]
-    assert all(state == "COMPLETE" for state, *_ in trials.values())
-    assert trials[(1, 0)][1] == pytest.approx(seeded_point(search_spaces("p2p", search_job.RANGES)[1]))  # trial 0: hand-tuned
-    assert trials[(2, 0)][1] == seeded_point(search_spaces("p2p", search_job.RANGES)[2])
+    got = trials(out)
+    assert sorted(got) == [(1, 0), (1, 1), (1, 2), (1, 3), (1, 4), (2, 0), (2, 1)]
+    assert all(state == "COMPLETE" for state, *_ in got.values())
+    # trial 0: the hand-tuned point
+    assert got[(1, 0)][1] == pytest.approx(seeded_point(search_spaces("p2p", search_job.RANGES)[1]))
+    assert got[(2, 0)][1] == seeded_point(search_spaces("p2p", search_job.RANGES)[2])
     # phase 2 trains with the phase-1 winner's reward
     reward = summary["phase1"]["params"]
     cfg = json.loads((out / "trials/phase2/gen000_pop0/config.json").read_text())
@@ -154,57 +101,6 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
         optuna.load_study(study_name="autorl-phase1", storage=f"sqlite:///{out / 'study.db'}").user_attrs["reeval"])
 
 
-@pytest.mark.parametrize("halving", [False, True])
-def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(request, tmp_path, halving):
-    out, _ = request.getfixturevalue("halving_reference" if halving else "reference")
-    cmd = [sys.executable, "-m", "tests.search_job", str(tmp_path)] + (["-", "--halving"] if halving else [])
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    # kill while generation 1 trains; with halving, while generation 0's survivors train at the full budget
-    marker = tmp_path / "trials" / "phase1" / ("gen000_rung1_pop0" if halving else "gen001_pop0") / "train.csv"
-    deadline = time.time() + 300
-    while not marker.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.2)
-    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    url = f"sqlite:///{tmp_path / 'study.db'}"
-    before = {t.number: t for t in optuna.load_study(study_name="autorl-phase1", storage=url).get_trials()}
-    assert "RUNNING" in [t.state.name for t in before.values()]
-    # resume as a user would: the same command again, in a new process
-    done = subprocess.run(cmd + ([] if halving else ["-"]) + ["--resume"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    after = _trials(tmp_path)
-    assert sorted(after) == sorted(_trials(out))  # every trial once, none lost, none repeated
-    for n, t in before.items():
-        if t.state.name != "RUNNING":
-            assert after[(1, n)] == (t.state.name, t.params, t.value, t.intermediate_values)
-    assert after == _trials(out)  # and training resumed from checkpoints gives the uninterrupted results
-    assert json.loads((tmp_path / "summary.json").read_text())["phase2"]["number"] in (0, 1)
-
-
-def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(reference, halving_reference):
-    full, _ = reference
-    out, summary = halving_reference
-    plain, halved = _trials(full), _trials(out)
-    gen0 = [halved[(1, n)] for n in range(4)]
-    assert [state for state, *_ in gen0].count("PRUNED") == 2 and [state for state, *_ in gen0].count("COMPLETE") == 2
-    for n in range(4):  # the same first generation is asked; survivors train exactly as without halving
-        assert halved[(1, n)][1] == plain[(1, n)][1]
-        if halved[(1, n)][0] == "COMPLETE":
-            assert halved[(1, n)][2] == plain[(1, n)][2]
-    rows = {(r["phase"], r["number"]): r for r in csv.DictReader((out / "trials.csv").open())}
-    rung0 = search_job.TINY_HALVING.rung_steps[0]
-    for (phase, n), (state, _, _, reported) in halved.items():
-        if state == "PRUNED":
-            assert reported == {rung0: pytest.approx(float(rows[(str(phase), str(n))]["objective" if phase == 1
-                                                                                     else "shaped_return"]))}
-    # steps: phase 1 = 4 trials at 600 + 2 at 1,200, then 1 trial at 600 + 1,200; phase 2 = 2 at 600 + 1 at 1,200
-    assert search_job.TINY_HALVING.rung_steps == (600, 1200)
-    assert summary["env_steps_trained"] == (4 * 600 + 2 * 1200) + (600 + 1200) + (2 * 600 + 1200)
-    assert summary["env_steps_without_halving"] == 7 * 1200
-
-
 # --- bad input ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("args, words", [
     (["--map", "no_such_building"], "unknown map name"),
@@ -216,7 +112,7 @@ def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(refere
 ])
 def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, args, words):
     out = tmp_path / "search"
-    code, err = _cli("search", "--out", str(out), *args)
+    code, err = cli("search", "--out", str(out), *args)
     assert code == 2, err[-3000:]
     assert words in err
     assert not out.exists()
@@ -238,56 +134,31 @@ def test_a_study_of_another_search_is_refused(reference, tmp_path):
     with pytest.raises(StorageError, match="another search"):  # another seed, resumed
         Search(search_job.settings(str(tmp_path / "b"), str(out / "room.yaml"), storage=url, resume=True,
                                    seed=1)).run(LocalExecutor(1))
-    code, err = _cli("search", "--task", "pf", "--map", str(out / "room.yaml"), "--storage", url, "--resume",
+    code, err = cli("search", "--task", "pf", "--map", str(out / "room.yaml"), "--storage", url, "--resume",
                      "--out", str(tmp_path / "c"))
     assert code == 2 and "another search" in err, err[-3000:]
     assert not (tmp_path / "c" / "trials").exists()
 
 
 # --- other storages and executors ------------------------------------------------------------------------------
-def test_a_search_on_postgresql_resumes_to_the_same_trials(reference, tmp_path):
-    if not POSTGRES:
-        if NEED:
-            pytest.fail("AUTORL_NAV_TEST_POSTGRES is not set but CI requires the PostgreSQL test")
-        pytest.skip("no PostgreSQL server: set AUTORL_NAV_TEST_POSTGRES=postgresql://user:pw@host/db")
-    out, _ = reference
-    study = f"t{uuid.uuid4().hex[:10]}"
-    # stop after phase 1, as if killed between the phases; then resume in a new process
-    assert _search(tmp_path, "--study", study, "--phase1-only", storage=POSTGRES) is None
-    _search(tmp_path, "--study", study, "--resume", storage=POSTGRES)
-    got = {}
-    for phase in (1, 2):
-        for t in optuna.load_study(study_name=f"{study}-phase{phase}", storage=POSTGRES).get_trials():
-            got[(phase, t.number)] = (t.state.name, t.params, t.value, t.intermediate_values)
-    assert got == _trials(out)
-
-
-def test_same_seed_same_trials_with_two_worker_processes(reference, tmp_path):
-    """Same seed, same trials and objectives: a second search, in two worker processes, repeats the in-process
-    reference exactly (which trials share a population never depends on the executor)."""
-    out, _ = reference
-    _search(tmp_path, "--workers", "2")
-    assert _trials(tmp_path) == _trials(out)
+def test_two_worker_processes_on_postgresql_resume_between_the_phases_to_the_same_trials(reference, tmp_path):
+    """Same seed, same trials and objectives: a second search, its study on PostgreSQL (SQLite outside CI where no
+    server is set), its jobs in two worker processes, stopped after phase 1 and resumed in a new process, repeats the
+    uninterrupted in-process reference exactly (which trials share a population never depends on the executor)."""
+    if not POSTGRES and NEED:
+        pytest.fail("AUTORL_NAV_TEST_POSTGRES is not set but CI requires the PostgreSQL test")
+    storage, study = POSTGRES or f"sqlite:///{tmp_path / 'study.db'}", f"t{uuid.uuid4().hex[:10]}"
+    assert search(tmp_path, "--study", study, "--workers", "2", "--phase1-only", storage=storage) is None
+    search(tmp_path, "--study", study, "--workers", "2", "--resume", storage=storage)
+    assert trials(storage, study) == trials(reference[0])
 
 
 def test_the_ray_executor_gives_the_local_executors_trials(reference, tmp_path):
     if not NEED and importlib.util.find_spec("ray") is None:  # never import Ray here: its threads crash pytest
         pytest.skip("Ray is not installed")
     out, _ = reference
-    _search(tmp_path, "--ray")
-    assert _trials(tmp_path) == _trials(out)
-
-
-def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path):
-    # --flaky: the phase-1 population holding trial 4 raises RuntimeError("worker lost"); phase 2's trial 1 comes
-    # back failed, "diverged (NaN or inf in losses or parameters)"
-    summary = _search(tmp_path, "--flaky")
-    trials = _trials(tmp_path)
-    assert trials[(1, 4)][0] == "FAIL" and trials[(2, 1)][0] == "FAIL"
-    assert all(state == "COMPLETE" for key, (state, *_) in trials.items() if key not in ((1, 4), (2, 1)))
-    rows = {(r["phase"], r["number"]): r for r in csv.DictReader((tmp_path / "trials.csv").open())}
-    assert "worker lost" in rows[("1", "4")]["error"] and "diverged" in rows[("2", "1")]["error"]
-    assert summary["phase2"]["number"] == 0
+    search(tmp_path, "--ray")
+    assert trials(tmp_path) == trials(out)
 
 
 @pytest.mark.skipif(os.environ.get("AUTORL_NAV_SLOW") != "1", reason="8.5 min on 2 cores; AUTORL_NAV_SLOW=1 runs it")
@@ -296,7 +167,7 @@ def test_the_quick_preset_beats_its_hand_tuned_trial_in_the_training_building(tm
     trials of 40,000 steps, 8.5 min on 2 cores). Measured with seed 0 (bench/autorl_quick.py): the phase-2
     winner reached 0.19 +- 0.03 held-out success on 200 fresh episodes, the hand-tuned trial 0.00; phase 1 could
     not tell its trials apart at 40,000 steps (all 0.00 or 0.01)."""
-    _job(tmp_path, "--quick", timeout=3600)  # the quick preset in train_gdc3_wing, default ranges
+    job(tmp_path, "--quick", timeout=3600)  # the quick preset in train_gdc3_wing, default ranges
     summary = json.loads((tmp_path / "summary.json").read_text())
     best, hand = summary["phase2"]["reeval"], summary["phase1"]["seeded_reeval"]
     assert best["objective"] - 2 * best["objective_se"] > hand["objective"]

@@ -1,0 +1,79 @@
+"""The AutoRL search killed and resumed, with and without successive halving, and trials that crash or diverge.
+Every search is the tiny one of tests/search_job.py, run in a fresh process (see tests/test_search.py); the
+reference searches are shared with that module (tests/conftest.py)."""
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import optuna
+import pytest
+
+from tests import search_job
+from tests.search_runs import ROOT, search, trials
+
+
+@pytest.mark.parametrize("halving", [True, False])  # the halving reference is built first, beside the plain one
+def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(request, tmp_path, halving):
+    out, _ = request.getfixturevalue("halving_reference" if halving else "reference")
+    cmd = [sys.executable, "-m", "tests.search_job", str(tmp_path)] + (["-", "--halving"] if halving else [])
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # kill while generation 1 trains; with halving, while generation 0's survivors train at the full budget
+    marker = tmp_path / "trials" / "phase1" / ("gen000_rung1_pop0" if halving else "gen001_pop0") / "train.csv"
+    deadline = time.time() + 300
+    while not marker.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    before = {t.number: t for t in optuna.load_study(study_name="autorl-phase1", storage=url).get_trials()}
+    assert "RUNNING" in [t.state.name for t in before.values()]
+    # resume as a user would: the same command again, in a new process
+    done = subprocess.run(cmd + ([] if halving else ["-"]) + ["--resume"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    after = trials(tmp_path)
+    assert sorted(after) == sorted(trials(out))  # every trial once, none lost, none repeated
+    for n, t in before.items():
+        if t.state.name != "RUNNING":
+            assert after[(1, n)] == (t.state.name, t.params, t.value, t.intermediate_values)
+    assert after == trials(out)  # and training resumed from checkpoints gives the uninterrupted results
+    assert json.loads((tmp_path / "summary.json").read_text())["phase2"]["number"] in (0, 1)
+
+
+def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path):
+    # --flaky: the phase-1 population holding trial 4 raises RuntimeError("worker lost"); phase 2's trial 1 comes
+    # back failed, "diverged (NaN or inf in losses or parameters)"
+    summary = search(tmp_path, "--flaky")
+    got = trials(tmp_path)
+    assert got[(1, 4)][0] == "FAIL" and got[(2, 1)][0] == "FAIL"
+    assert all(state == "COMPLETE" for key, (state, *_) in got.items() if key not in ((1, 4), (2, 1)))
+    rows = {(r["phase"], r["number"]): r for r in csv.DictReader((tmp_path / "trials.csv").open())}
+    assert "worker lost" in rows[("1", "4")]["error"] and "diverged" in rows[("2", "1")]["error"]
+    assert summary["phase2"]["number"] == 0
+
+
+def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(reference, halving_reference):
+    full, _ = reference
+    out, summary = halving_reference
+    plain, halved = trials(full), trials(out)
+    gen0 = [halved[(1, n)] for n in range(4)]
+    assert [state for state, *_ in gen0].count("PRUNED") == 2 and [state for state, *_ in gen0].count("COMPLETE") == 2
+    for n in range(4):  # the same first generation is asked; survivors train exactly as without halving
+        assert halved[(1, n)][1] == plain[(1, n)][1]
+        if halved[(1, n)][0] == "COMPLETE":
+            assert halved[(1, n)][2] == plain[(1, n)][2]
+    rows = {(r["phase"], r["number"]): r for r in csv.DictReader((out / "trials.csv").open())}
+    rung0 = search_job.TINY_HALVING.rung_steps[0]
+    for (phase, n), (state, _, _, reported) in halved.items():
+        if state == "PRUNED":
+            assert reported == {rung0: pytest.approx(float(rows[(str(phase), str(n))]["objective" if phase == 1
+                                                                                     else "shaped_return"]))}
+    # steps: phase 1 = 4 trials at 600 + 2 at 1,200, then 1 trial at 600 + 1,200; phase 2 = 2 at 600 + 1 at 1,200
+    assert search_job.TINY_HALVING.rung_steps == (600, 1200)
+    assert summary["env_steps_trained"] == (4 * 600 + 2 * 1200) + (600 + 1200) + (2 * 600 + 1200)
+    assert summary["env_steps_without_halving"] == 7 * 1200
