@@ -76,13 +76,13 @@ def test_stacked_worlds_behave_like_each_world_alone(room_world, office_world):
         key = jax.random.key(4)
 
         def run(world):
-            state, obs = env.reset(key, params, world)
-            for i in range(15):
-                state, obs, r, *_ = env.step(jax.random.key(i), state, jax.numpy.array([0.7, 0.2]), params, world)
+            def step(i, carry):
+                return env.step(jax.random.key(i), carry[0], jax.numpy.array([0.7, 0.2]), params, world)[:2]
+            state, obs = jax.lax.fori_loop(0, 15, step, env.reset(key, params, world))
             return state.pose, obs
 
-        stacked = jax.vmap(run)(both)
+        stacked = jax.jit(jax.vmap(run))(both)
         for i, w in enumerate((room_world, office_world)):
-            pose, obs = run(w)
+            pose, obs = jax.jit(run)(w)
             assert np.allclose(np.asarray(stacked[0][i]), np.asarray(pose), atol=1e-4)
             assert np.allclose(np.asarray(stacked[1][i]), np.asarray(obs), atol=1e-3)

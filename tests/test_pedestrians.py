@@ -186,9 +186,9 @@ def test_a_pedestrian_walking_at_the_robot_gives_way():
         w = world._replace(ped_routes=routes, ped_route_len=world.ped_route_len.at[0, 1].set(2))
         state = state._replace(crowd=state.crowd._replace(src=jnp.zeros(4, jnp.int32), dst=jnp.ones(4, jnp.int32),
                                                           wp=jnp.ones(4, jnp.int32), speed0=jnp.ones(4)))
-        gaps = []
+        gaps, step = [], jax.jit(env.step)
         for i in range(30):
-            state, _, _, _, _, info = env.step(jax.random.key(i), state, jnp.zeros(2), params, w)
+            state, _, _, _, _, info = step(jax.random.key(i), state, jnp.zeros(2), params, w)
             gaps.append(float(jnp.linalg.norm(state.crowd.pos[0] - state.pose[:2])) - 0.3 - env.cfg.robot_radius)
         assert (min(gaps) <= 0.0) == contact, (robot_v0, min(gaps))
 
