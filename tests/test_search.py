@@ -1,5 +1,6 @@
 """The AutoRL search: spaces and their seeded trial, outputs, reproducibility, bad input, storages and executors
-(kill-and-resume and failing trials: tests/test_search_resume.py). Every search here is the tiny one of tests/search_job.py in an empty room, and every search that trains
+(kill-and-resume and failing trials: tests/test_search_resume.py). Every search here is the tiny one of
+tests/search_job.py in an empty room, and every search that trains
 runs in a fresh `python -m tests.search_job` process: this process never trains or compiles one (in the full suite,
 a long-lived process that had compiled many JAX programs, with PyTorch loaded, crashed inside XLA)."""
 
