@@ -28,7 +28,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     import jax
 
-    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
+    from autorl_nav.train.config import make_hparams, make_train_config, parse_widths, stack_hparams
     from autorl_nav.train.loop import train
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
@@ -37,7 +37,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
-                            update_backend=args.backend)
+                            update_backend=args.backend, **(parse_widths(args.widths) if args.widths else {}))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
@@ -209,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--buffer-size", type=int, default=200_000, help="replay transitions per agent")
     tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")
     tr.add_argument("--eval-episodes", type=int, default=64, help="held-out episodes per evaluation")
+    tr.add_argument("--widths", metavar="A0,A1,A2/E0,E1/J0,J1",
+                    help="actor / critic embedding / critic joint layer widths (default: the paper's for the task)")
     tr.add_argument("--backend", choices=("jax", "torch"), default="jax",
                     help="where the DDPG updates run: compiled JAX, or PyTorch (needs torch; see bench/README.md)")
     tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")

@@ -3,7 +3,7 @@
 Prints one JSON line per method: held-out success against wall-clock time and env steps, the time to the
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
 bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
-                                       [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide]
+                                       [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 from autorl_nav.env.config import eval_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
-from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.config import make_hparams, make_train_config, parse_widths, stack_hparams  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
 from autorl_nav.train.loop import train, worlds  # noqa: E402
 
@@ -38,12 +38,11 @@ def first_time(points: list[tuple[float, int, float]], target: float):
     return next(((w, s) for w, s, v in points if v >= target), None)
 
 
-def parse_widths(text: str | None) -> dict:
-    """'A0,A1,A2/E0,E1/J0,J1' -> TrainConfig width fields ({} for None: the paper's)."""
-    if not text:
-        return {}
-    actor, embed, joint = (tuple(int(w) for w in part.split(",") if w) for part in text.split("/"))
-    return {"actor_widths": actor, "critic_embed": embed, "critic_joint": joint}
+def widths_suffix(widths: dict | None) -> str:
+    """'-A0xA1xA2-E0xE1-J0xJ1' of non-default widths, '' for the paper's."""
+    if not widths:
+        return ""
+    return "-" + "-".join("x".join(map(str, widths[k])) for k in ("actor_widths", "critic_embed", "critic_joint"))
 
 
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
@@ -63,15 +62,15 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
-    suffix = ("" if backend == "jax" else f"-{backend}") + ("-" + "-".join(
-        "x".join(map(str, widths[k])) for k in ("actor_widths", "critic_embed", "critic_joint")) if widths else "")
+    suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths)
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
         points = [(wall[int(s)], int(s), float(v)) for s, v in zip(res.eval_steps, per_seed.mean(1))]
         out.append({"method": f"ours-ddpg-{preset}{suffix}", "seeds": seeds, "population": len(presets) * seeds,
                     "points": points, "final_success_std": float(per_seed[-1].std()),
-                    "final_per_seed": per_seed[-1].tolist(), "best_per_seed": per_seed.max(0).tolist()})
+                    "final_per_seed": per_seed[-1].tolist(), "best_per_seed": per_seed.max(0).tolist(),
+                    "curve_per_seed": per_seed.T.round(3).tolist()})
     return out
 
 
@@ -126,7 +125,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None) -> dict
         points.append((round(e0 - t0 - spent_eval, 1), steps, sb3_success(model, cfg, params, eval_world, scenarios, 500)))
         spent_eval += time.perf_counter() - e0
         print(f"[sb3] {points[-1]}", file=sys.stderr, flush=True)
-    return {"method": "sb3-ddpg", "seeds": 1, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
+    return {"method": "sb3-ddpg" + widths_suffix(widths), "seeds": 1, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
 
 
 def plot(results: list[dict], out: Path) -> None:
@@ -162,9 +161,13 @@ def main() -> None:
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
+    p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
-    widths = parse_widths(args.widths)
-    results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths)
+    widths = parse_widths(args.widths) if args.widths else {}
+    if args.ours_from:
+        results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
+    else:
+        results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths)
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every, widths))
     for r in results:

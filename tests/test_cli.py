@@ -75,12 +75,22 @@ def test_train_with_the_torch_backend_writes_a_run_directory(tmp_path):
                                           "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
     out = tmp_path / "run"
     args = ["train", "--map", str(tmp_path / "office.yaml"), "--steps", "6000", "--seeds", "2", "--backend", "torch",
-            "--eval-every", "6000", "--eval-episodes", "4", "--buffer-size", "8000", "--out", str(out)]
+            "--eval-every", "6000", "--eval-episodes", "4", "--buffer-size", "8000", "--widths", "24,12,8/20,10/8,4",
+            "--out", str(out)]
     assert main(args) == 0  # 3 chunks of 2,000 steps; updates start at 5,000 steps
     summary = json.loads((out / "summary.json").read_text())
     assert summary["env_steps_per_agent"] == 6000 and summary["failed"] == [False, False]
-    assert json.loads((out / "config.json").read_text())["train"]["update_backend"] == "torch"
+    train_cfg = json.loads((out / "config.json").read_text())["train"]
+    assert train_cfg["update_backend"] == "torch"
+    assert (train_cfg["actor_widths"], train_cfg["critic_embed"], train_cfg["critic_joint"]) == ([24, 12, 8], [20, 10], [8, 4])
     assert (out / "policies" / "agent_1_best.npz").exists()
     from autorl_nav.train.checkpoint import read_meta
 
     assert read_meta(out / "checkpoint")["steps"] == 6000
+
+
+@pytest.mark.parametrize("widths", ["50,20,10/50,20", "50,x,10/50,20/10,10", "50,20/50,20/10,10"])
+def test_train_refuses_malformed_widths_before_training(widths, tmp_path, capsys):
+    assert main(["train", "--widths", widths, "--steps", "1000", "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "widths" in err and not (tmp_path / "run").exists()
