@@ -73,7 +73,12 @@ def test_the_node_closes_the_loop_through_ros_and_stops_the_robot(ros_env, tmp_p
     # scans back: it drives again; SIGINT while driving: it exits cleanly and its last twist is zero
     assert seen["resumed"], seen
     assert seen["node_rc"] == 0 and seen["last_twist_after_shutdown"] == [0.0, 0.0], seen
-    assert seen["statuses"][:3] == ["idle", "driving", "reached"] and "stale_scan" in seen["statuses"], seen
+    # idle, then driving to "reached"; a goal that came before the node's first scan (a loaded machine) stops it
+    # with "no_scan" until the scan arrives
+    statuses = seen["statuses"]
+    first_drive = statuses.index("driving")
+    assert statuses[0] == "idle" and set(statuses[1:first_drive]) <= {"no_scan"}, seen
+    assert statuses[first_drive + 1] == "reached" and "stale_scan" in statuses, seen
 
 
 def test_the_node_refuses_a_missing_policy_with_a_message(ros_env, tmp_path):
