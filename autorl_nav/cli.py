@@ -37,7 +37,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
-                            update_backend=args.backend, **(parse_widths(args.widths) if args.widths else {}))
+                            update_backend=args.backend, **parse_widths(args.widths))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,

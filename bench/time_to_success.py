@@ -163,7 +163,7 @@ def main() -> None:
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
-    widths = parse_widths(args.widths) if args.widths else {}
+    widths = parse_widths(args.widths)
     if args.ours_from:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
     else:

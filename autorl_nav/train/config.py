@@ -83,13 +83,13 @@ class Hparams(NamedTuple):
     preact_penalty: jax.Array  # () weight of the mean squared tanh input in the actor loss (keeps it unsaturated)
 
 
-def parse_widths(text: str) -> dict:
-    """'A0,A1,A2/E0,E1/J0,J1' (actor / critic embedding / critic joint layers; E may be empty) -> TrainConfig fields."""
-    parts = text.split("/")
-    try:
-        if len(parts) != 3:
-            raise ValueError
-        actor, embed, joint = (tuple(int(w) for w in part.split(",") if w.strip()) for part in parts)
+def parse_widths(text: str | None) -> dict:
+    """'A0,A1,A2/E0,E1/J0,J1' (actor / critic embedding / critic joint layers; E may be empty) -> TrainConfig fields;
+    {} (the task's paper widths) for None or ''."""
+    if not text:
+        return {}
+    try:  # a part that is not an integer, or other than 3 parts, is a ValueError
+        actor, embed, joint = (tuple(int(w) for w in part.split(",") if w.strip()) for part in text.split("/"))
     except ValueError:
         raise ValueError(f"widths must read 'A0,A1,A2/E0,E1/J0,J1' (integers), got {text!r}") from None
     return {"actor_widths": actor, "critic_embed": embed, "critic_joint": joint}
