@@ -297,8 +297,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"autorl-nav: error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2
     from autorl_nav.sim.maps import MapError
+    from autorl_nav.train.devices import use_cpu_cores
 
     try:
+        use_cpu_cores()  # one JAX CPU device per core: train() splits its populations over them
         return args.fn(args)
     except (MapError, ValueError) as err:  # CheckpointError, PolicyFileError, StorageError, SearchSpaceError too
         print(f"autorl-nav: error: {err}", file=sys.stderr)

@@ -24,10 +24,12 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
 
 
 def main() -> None:
+    use_cpu_cores()  # before JAX computes: the population split over the cores (train.devices)
     variants, minutes = eval(sys.argv[1], {"dict": dict}), float(sys.argv[2])  # a list of dicts, by design
     static = {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in sys.argv[3:])}
     cfg = make_train_config("p2p", **{**dict(map="train_gdc3_wing", total_steps=10**9, eval_every=50_000,

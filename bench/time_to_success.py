@@ -27,6 +27,7 @@ from autorl_nav.env.config import eval_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
 from autorl_nav.train.config import make_hparams, make_train_config, parse_widths, stack_hparams  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
+from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train, worlds  # noqa: E402
 
 TARGET = 0.54  # the paper's hand-tuned P2P training objective
@@ -152,6 +153,7 @@ def plot(results: list[dict], out: Path) -> None:
 
 def main() -> None:
     """Run the methods one after the other (never side by side: they share the 2 cores)."""
+    use_cpu_cores()  # before JAX computes: the population split over the cores (train.devices)
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--minutes", type=float, default=30.0)
     p.add_argument("--seeds", type=int, default=3)

@@ -26,6 +26,7 @@ import autorl_nav  # noqa: E402,F401  (registers autorl_nav/P2P-v0)
 from autorl_nav.policies.networks import mlp_flops  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
+from autorl_nav.train.devices import population_sharding, spread, use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import _init, run_chunk, worlds  # noqa: E402
 
 MAP = "train_gdc3_wing"
@@ -128,7 +129,10 @@ def time_calls(cfg, hp, world, st):
 def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     """Env steps and updates per second of a K-agent population (totals over the population), after compilation."""
     hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (1 + 0.1 * i)) for i in range(k)])
-    st = _init(cfg, hp, world, jax.random.split(jax.random.key(0), k))
+    sharding = population_sharding(k) if cfg.update_backend == "jax" else None  # as train() splits it
+    hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
+    world = spread(world, sharding, replicate=True)
+    st = _init(cfg, hp, world, keys)
     t = time.perf_counter()
     st, _ = run_chunk(cfg, hp, world, st)
     jax.block_until_ready(st)
@@ -192,6 +196,7 @@ def bench_sb3(cfg: TrainConfig) -> dict:
 
 
 def main() -> None:
+    devices = use_cpu_cores()  # before JAX computes: populations split over the cores, as the CLI does
     load = os.getloadavg()[0]
     log(f"JAX {jax.__version__} on {jax.devices()[0].platform}, torch {torch.__version__}, "
         f"{os.cpu_count()} CPUs, load average {load:.2f}")
@@ -211,7 +216,7 @@ def main() -> None:
     peak = max(gemm.values())
     for b, k in ours:
         o = ours[b, k]
-        line = {"population": k, "update_backend": b, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
+        line = {"population": k, "update_backend": b, "cpu_devices": devices, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
                 "flops_per_update": flops, "gemm_gflops": sig(peak), "mfu": sig(flops * o["updates_per_s"] / (peak * 1e9)),
                 "sb3_env_steps_per_s": sig(sb3["sb3_env_steps_per_s"]),
                 "ratio_vs_sb3": sig(o["env_steps_per_s"] / sb3["sb3_env_steps_per_s"]),

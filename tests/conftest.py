@@ -9,6 +9,10 @@ import pytest
 
 os.environ.setdefault("AUTORL_NAV_CACHE", os.path.join(tempfile.gettempdir(), "autorl_nav_test_cache"))
 
+from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
+
+use_cpu_cores(2)  # before any JAX computation: every even population trains split over two CPU devices
+
 from autorl_nav.env.world_cache import get_world  # noqa: E402
 from autorl_nav.sim.grid import WorldConfig  # noqa: E402
 from autorl_nav.sim.procedural import empty_room, generate_office  # noqa: E402

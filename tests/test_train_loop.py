@@ -99,3 +99,15 @@ def test_resume_refuses_a_corrupt_checkpoint(tmp_path, room_world):
     (tmp_path / "checkpoint.npz").write_bytes(data[: len(data) // 2])
     with pytest.raises(CheckpointError, match="checkpoint"):
         _run(tmp_path, room_world, resume=True)
+
+
+def test_a_population_split_over_two_devices_trains_as_on_one(tmp_path, room_world):
+    split = _run(tmp_path / "split", room_world)  # conftest asks for two CPU devices: the two agents get one each
+    assert len(jax.tree.leaves(split.state.actor)[0].sharding.device_set) == 2
+    whole = _run(tmp_path / "whole", room_world, split=False)
+    assert len(jax.tree.leaves(whole.state.actor)[0].sharding.device_set) == 1
+    for a, b in zip(jax.tree.leaves(split.state.actor), jax.tree.leaves(whole.state.actor)):
+        assert np.allclose(np.asarray(a), np.asarray(b), atol=1e-5)  # each device compiles for K = 1: rounding
+    for a, b in zip(jax.tree.leaves(split.state.replay), jax.tree.leaves(whole.state.replay)):
+        assert np.allclose(np.asarray(a), np.asarray(b), atol=1e-5)
+    assert np.allclose(split.curves["objective"], whole.curves["objective"])

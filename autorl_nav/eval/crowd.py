@@ -10,7 +10,7 @@ from autorl_nav.sim.grid import World
 from autorl_nav.sim.lidar import obstacle_distance
 from autorl_nav.sim.pedestrians import SocialForceParams, crowd_reset, crowd_step
 
-_FAR = jnp.array([1e4, 1e4])  # the robot, out of the way
+_FAR = np.array([1e4, 1e4], np.float32)  # the robot, out of the way (NumPy: importing starts no JAX backend)
 
 
 def crowd_liveness(world: World, p: SocialForceParams, n: int = 40, steps: int = 500, dt: float = 0.2,

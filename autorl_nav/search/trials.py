@@ -58,7 +58,7 @@ def run_population(job: PopulationJob) -> list[dict]:
         from autorl_nav.train.loop import train
 
         res = train(job.cfg, job.hparams, trial_keys(job.seed, job.phase, job.numbers), out_dir=job.run_dir,
-                    resume=True, progress=job.progress)
+                    resume=True, progress=job.progress, split=False)  # one device: the same bits on every executor
     except Exception as err:  # noqa: BLE001 - a crashed population is recorded, the search goes on
         return _failed(job.numbers, f"{type(err).__name__}: {err}\n{traceback.format_exc(limit=3)}")
     curves = {k: np.asarray(v) for k, v in res.curves.items()}

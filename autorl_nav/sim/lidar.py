@@ -10,7 +10,7 @@ from autorl_nav.sim.beams import beam_angles  # noqa: F401  (re-exported: the li
 from autorl_nav.sim.grid import World
 
 _EPS_CELLS = 1e-4  # step just past a cell boundary [cells]
-_NEIGHBOURS = jnp.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], jnp.int32)  # (9, 2)
+_NEIGHBOURS = np.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)], np.int32)  # (9, 2); NumPy: importing starts no JAX backend
 
 
 def cast_rays(world: World, xy: jax.Array, angles: jax.Array, max_range: float, iters: int) -> jax.Array:

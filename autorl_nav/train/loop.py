@@ -18,6 +18,7 @@ from autorl_nav.env.world_cache import get_world
 from autorl_nav.sim.grid import WorldConfig, cache_dir
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.ddpg import AgentState, chunk, init_agent
+from autorl_nav.train.devices import population_sharding, spread
 from autorl_nav.train.run_dir import RunDir
 from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
 
@@ -75,9 +76,11 @@ def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState):
 
 def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
           resume: bool = False, progress: bool = True, world=None, eval_world=None,
-          max_wall_s: float | None = None) -> TrainResult:
+          max_wall_s: float | None = None, split: bool = True) -> TrainResult:
     """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each,
-    or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk)."""
+    or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk). With split, the
+    agents are spread over the JAX devices when their count divides K (devices.use_cpu_cores: one CPU device per
+    core); each device then compiles for its share of K, so results agree with one device's to float32 rounding."""
     enable_compilation_cache()
     if cfg.update_backend == "torch" and importlib.util.find_spec("torch") is None:
         raise ValueError("TrainConfig.update_backend 'torch' needs PyTorch: pip install torch==2.13.0 (CPU build)")
@@ -89,11 +92,15 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         world, eval_world = worlds(cfg)
     eval_world = world if eval_world is None else eval_world
     scenarios = eval_scenarios(cfg, jax.tree.map(lambda a: a[0], hparams.env), eval_world)
+    sharding = population_sharding(k) if split and cfg.update_backend == "jax" else None
+    hparams, key = spread((hparams, key), sharding)
+    world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
     state = _init(cfg, hparams, world, key)
     run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
     history: list[tuple[int, EvalStats]] = []
     if run is not None and resume and run.has_checkpoint():
         state, history = run.load(state)
+        state = spread(state, sharding)
     per_chunk = cfg.iters_per_chunk * cfg.n_envs
     n_chunks = -(-cfg.total_steps // per_chunk)
     done_chunks = int(np.asarray(state.steps)[0]) // per_chunk
