@@ -203,7 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     tr.add_argument("--preset", choices=("default", "paper"), default="default", help="reward and shaping preset")
     tr.add_argument("--steps", type=int, default=400_000, help="env steps per agent")
-    tr.add_argument("--seeds", type=int, default=3, help="agents trained side by side, seeds seed..seed+N-1")
+    tr.add_argument("--seeds", type=int, default=3,
+                    help="agents trained side by side, seeds seed..seed+N-1 (a multiple of the core count uses every core)")
     tr.add_argument("--seed", type=int, default=0, help="first seed")
     tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
     tr.add_argument("--buffer-size", type=int, default=200_000, help="replay transitions per agent")

@@ -49,8 +49,9 @@ def widths_suffix(widths: dict | None) -> str:
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
              widths: dict | None = None) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
-    side by side in one compiled program) under a wall-clock budget; one result per preset, whose points are
-    (wall_s, env steps per agent, mean success over its seeds). Wall-clock is that of the whole population."""
+    side by side in one compiled program, split over the cores when their count divides the population) under a
+    wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
+    seeds). Wall-clock is that of the whole population."""
     cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
                               update_backend=backend, **(widths or {})) for p in presets}
     if len(cfgs) != 1:

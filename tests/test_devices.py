@@ -43,3 +43,11 @@ def test_a_population_is_split_over_the_devices_that_divide_it():
     assert population_sharding(1) is None and population_sharding(3) is None
     assert len(population_sharding(4).device_set) == 2
     assert population_sharding(6).shard_shape((6, 5)) == (3, 5)
+
+
+def test_the_cli_refuses_a_bad_device_count_with_exit_2(monkeypatch, capsys):
+    from autorl_nav.cli import main
+
+    monkeypatch.setenv(ENV_VAR, "many")
+    assert main(["maps"]) == 2
+    assert ENV_VAR in capsys.readouterr().err

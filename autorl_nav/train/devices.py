@@ -24,10 +24,8 @@ def use_cpu_cores(n: int | None = None) -> int:
     variable for a value that is not a positive integer."""
     if n is None:
         text = os.environ.get(ENV_VAR, "")
-        try:
-            n = int(text) if text else len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        except ValueError:
-            n = 0
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        n = int(text) if text.strip().isdigit() else cores if not text else 0
         if n < 1:
             raise ValueError(f"{ENV_VAR} must be a positive integer, got {text!r}")
     try:
