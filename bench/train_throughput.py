@@ -26,8 +26,8 @@ import autorl_nav  # noqa: E402,F401  (registers autorl_nav/P2P-v0)
 from autorl_nav.policies.networks import mlp_flops  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
-from autorl_nav.train.devices import population_sharding, spread, use_cpu_cores  # noqa: E402
-from autorl_nav.train.loop import _init, run_chunk, worlds  # noqa: E402
+from autorl_nav.train.devices import spread, use_cpu_cores  # noqa: E402
+from autorl_nav.train.loop import _init, agent_sharding, run_chunk, worlds  # noqa: E402
 
 MAP = "train_gdc3_wing"
 POPULATIONS = (1, 16)
@@ -129,7 +129,7 @@ def time_calls(cfg, hp, world, st):
 def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     """Env steps and updates per second of a K-agent population (totals over the population), after compilation."""
     hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (1 + 0.1 * i)) for i in range(k)])
-    sharding = population_sharding(k) if cfg.update_backend == "jax" else None  # as train() splits it
+    sharding = agent_sharding(cfg, k)  # as train() splits it
     hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
     world = spread(world, sharding, replicate=True)
     st = _init(cfg, hp, world, keys)

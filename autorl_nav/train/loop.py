@@ -65,6 +65,12 @@ def worlds(cfg: TrainConfig):
     return train, train
 
 
+def agent_sharding(cfg: TrainConfig, k: int):
+    """How train() splits a population of k over the devices (devices.population_sharding); None for the torch
+    backend, whose updates run outside JAX."""
+    return population_sharding(k) if cfg.update_backend == "jax" else None
+
+
 def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState):
     """One chunk of the population with the configured update backend: (state, ChunkStats)."""
     if cfg.update_backend == "torch":
@@ -92,7 +98,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         world, eval_world = worlds(cfg)
     eval_world = world if eval_world is None else eval_world
     scenarios = eval_scenarios(cfg, jax.tree.map(lambda a: a[0], hparams.env), eval_world)
-    sharding = population_sharding(k) if split and cfg.update_backend == "jax" else None
+    sharding = agent_sharding(cfg, k) if split else None
     hparams, key = spread((hparams, key), sharding)
     world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
     state = _init(cfg, hparams, world, key)
