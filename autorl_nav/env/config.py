@@ -135,10 +135,11 @@ PAPER = {
     "pf": dict(reward=(-0.0351, -0.90976, -34.158, -4.769, 0.0, 0.0), clearance_dist=0.5344, wp_radius=0.371,
                wp_spacing=1.821, n_partial=2, history=4),
 }
-# Hand-tuned defaults (see docs/rewards.md): a dense progress term [per m], a time penalty, a large
-# collision penalty with episodes ending at a collision, a goal bonus, and the evaluation goal radius.
+# Hand-tuned defaults (see docs/rewards.md): a dense progress term [per m], a time penalty, a small turning
+# penalty (the term is -|omega|, so a positive weight penalizes), a large collision penalty with episodes ending
+# at a collision, a goal bonus, and the evaluation goal radius.
 HAND_TUNED = {
-    "p2p": dict(reward=(-0.01, 0.0, -5.0, -0.01, 0.0, 10.0, 4.0), goal_radius=0.25, history=3),
+    "p2p": dict(reward=(-0.01, 0.0, -5.0, 0.01, 0.0, 10.0, 4.0), goal_radius=0.25, history=3),
     "pf": dict(reward=(-0.01, 0.0, -10.0, -0.05, 2.0, 10.0), clearance_dist=0.3, wp_radius=0.5, wp_spacing=1.0,
                n_partial=2, history=4),
 }
