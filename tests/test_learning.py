@@ -12,7 +12,8 @@ from autorl_nav.train.loop import train
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
 # The room's recipe, from 5 population sweeps in this room: the building defaults (lr 3e-4, collision -5,
-# progress +4; bench/README.md) learn the building faster but were not swept here.
+# progress +4; bench/README.md) learn the building faster but were not swept here. Its turning weight keeps the
+# sign the seeds were measured with (-0.01 on -|omega|, a small reward for turning; docs/rewards.md).
 ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, reward=(-0.01, 0.0, -10.0, -0.01, 0.0, 10.0, 2.0))
 
 
