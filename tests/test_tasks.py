@@ -11,8 +11,7 @@ from autorl_nav.env.state import Scenario
 from autorl_nav.env.tasks import path_following as pf_task
 from autorl_nav.env.tasks.path_following import densify
 from autorl_nav.eval.rollout import rollout
-from autorl_nav.policies.base import Policy
-from autorl_nav.policies.scripted import into_nearest_wall, stand_still, straight_to_goal
+from autorl_nav.policies.scripted import into_nearest_wall, spin_in_place, stand_still, straight_to_goal
 
 
 def test_densify_spacing_ends_and_arc_lengths():
@@ -81,12 +80,6 @@ def test_reaching_the_goal_beats_standing_still_and_crashing(task, ends, room_wo
     assert ok.mean() >= 0.9  # the scripted policy does reach the goal in a free room
     assert goal.mean() > still.mean() and goal.mean() > crash.mean()
     assert goal.min() > np.median(still) and goal.min() > np.median(crash)
-
-
-def spin_in_place(cfg) -> Policy:
-    """Always (0, w_max): turning on the spot at full rate."""
-    act = lambda carry, obs, key: (jnp.array([0.0, cfg.w_max]), carry)
-    return Policy(name="spin", init=lambda key: jnp.zeros(()), act=act)
 
 
 def test_the_hand_tuned_p2p_reward_makes_spinning_in_place_cost_more_than_standing_still(room_world):

@@ -26,6 +26,11 @@ def stand_still(cfg: EnvConfig) -> Policy:
     return _stateless("stand-still", lambda obs, key: jnp.zeros(2))
 
 
+def spin_in_place(cfg: EnvConfig) -> Policy:
+    """Always (0, w_max): turning on the spot at full rate."""
+    return _stateless("spin-in-place", lambda obs, key: jnp.array([0.0, cfg.w_max]))
+
+
 def _steer(cfg: EnvConfig, bearing: jax.Array, speed: jax.Array) -> jax.Array:
     """(v, omega): turn toward bearing [rad], drive forward at speed [m/s] only when roughly facing it."""
     omega = jnp.clip(2.0 * bearing, -cfg.w_max, cfg.w_max)
