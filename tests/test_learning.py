@@ -1,13 +1,17 @@
-"""Learning smoke test: DDPG learns point to point in an empty 10 x 10 m room."""
+"""Learning smoke test: DDPG learns point to point in an empty 10 x 10 m room.
 
-import jax
+The training runs in a fresh process at XLA's default optimization level (the suite's -O0, tests/conftest.py,
+rounds differently, and the room's seeds were measured at the default): `python -m tests.test_learning` prints
+the held-out success per seed as JSON."""
+
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 
-from autorl_nav.env.world_cache import get_world
-from autorl_nav.sim.grid import WorldConfig
-from autorl_nav.sim.procedural import empty_room
-from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
-from autorl_nav.train.loop import train
+from tests.search_runs import ROOT
 
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
@@ -17,10 +21,16 @@ SEEDS = 4  # one population, one compiled call
 ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, reward=(-0.01, 0.0, -10.0, -0.01, 0.0, 10.0, 2.0))
 
 
-def test_ddpg_reaches_90_percent_success_in_an_empty_room():
-    """Measured after 60k steps: held-out success [0.21 0.85 0.51 0.96] on a 2-core AMD EPYC (2026-12-17), and on
-    the Intel machine two of the four seeds >= 0.96 with two stalled near 0 (DDPG's seed sensitivity); the test
-    asserts the best seed, and that none diverged."""
+def room_training() -> dict:
+    """Train the room's population; {'success': (SEEDS,) held-out success, 'failed', 'returns_finite'}."""
+    import jax
+
+    from autorl_nav.env.world_cache import get_world
+    from autorl_nav.sim.grid import WorldConfig
+    from autorl_nav.sim.procedural import empty_room
+    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
+    from autorl_nav.train.loop import train
+
     world = get_world(empty_room(10.0, 10.0), WorldConfig(path_min_m=3.0, path_max_m=8.0, n_paths=8))
     cfg = make_train_config("p2p", n_envs=8, updates_per_iter=4, learning_starts=2_000, buffer_size=100_000,
                             total_steps=STEPS, eval_every=STEPS, eval_episodes=100, eval_max_steps=500,
@@ -29,8 +39,29 @@ def test_ddpg_reaches_90_percent_success_in_an_empty_room():
     # one device, as measured: split over two, each device compiles for 2 agents and the same seeds round
     # differently; that run gave [0.12 0.18 0.35 0.24]. The margin is one of seeds, not of the recipe.
     res = train(cfg, hp, jax.random.split(jax.random.key(0), SEEDS), world=world, progress=False, split=False)
-    success = res.curves["success"][-1]
+    return {"success": np.asarray(res.curves["success"][-1]).tolist(), "failed": np.asarray(res.failed).tolist(),
+            "returns_finite": bool(np.isfinite(res.curves["shaped_return"]).all())}
+
+
+def test_ddpg_reaches_90_percent_success_in_an_empty_room():
+    """Measured after 60k steps: held-out success [0.21 0.85 0.51 0.96] on a 2-core AMD EPYC (2026-12-17), and on
+    the Intel machine two of the four seeds >= 0.96 with two stalled near 0 (DDPG's seed sensitivity); the test
+    asserts the best seed, and that none diverged. At -O0 the same seeds gave [0.00 0.61 0.15 0.46]: which seed
+    learns hangs on rounding."""
+    flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_backend_optimization_level" not in f)
+    done = subprocess.run([sys.executable, "-m", "tests.test_learning"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=1800, env={**os.environ, "XLA_FLAGS": flags})
+    assert done.returncode == 0, done.stderr[-3000:]
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    success = np.asarray(got["success"])
     print("held-out success per seed:", np.round(success, 2))
-    assert not res.failed.any()
+    assert not any(got["failed"])
     assert success.max() >= 0.9, f"best held-out success {success.max():.2f} after {STEPS} steps ({success})"
-    assert np.isfinite(res.curves["shaped_return"]).all()
+    assert got["returns_finite"]
+
+
+if __name__ == "__main__":
+    from autorl_nav.train.devices import use_cpu_cores
+
+    use_cpu_cores(2)  # as in the test suite: the population stays on one device (split=False)
+    print(json.dumps(room_training()))

@@ -1,5 +1,6 @@
 """The training loop: run directory contents, resume after a crash equals an uninterrupted run, bad checkpoints."""
 
+import dataclasses
 import json
 
 import jax
@@ -39,6 +40,19 @@ def test_run_directory_holds_curves_checkpoint_policies_and_summary(tmp_path, ro
     assert deployed == pytest.approx({"goal_radius": 0.25, "eval_goal_radius": 0.4, "wp_spacing": 1.0,
                                       "wp_radius": 0.5})
     assert json.loads((tmp_path / "summary.json").read_text())["agents"] == 2
+
+
+def test_a_training_of_another_length_reuses_the_compiled_programs(tmp_path, room_world):
+    """Successive halving's rungs train one shape for different budgets: the budget, the evaluation period and the
+    map's name set no shape, so they compile nothing new, and the shorter run is the longer one's beginning."""
+    full = _run(tmp_path / "full", room_world)
+    sizes = [f._cache_size() for f in (loop._init, loop._chunk, loop._evaluate)]
+    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=3e-4, eval_goal_radius=0.4)])
+    cfg = dataclasses.replace(CFG, total_steps=160, eval_every=80, map="another_name")
+    short = loop.train(cfg, hp, jax.random.split(jax.random.key(0), 2), world=room_world, progress=False)
+    assert [f._cache_size() for f in (loop._init, loop._chunk, loop._evaluate)] == sizes
+    assert short.eval_steps.tolist() == [80, 160]
+    assert np.array_equal(short.curves["shaped_return"][-1], full.curves["shaped_return"][0])
 
 
 def test_best_policy_is_the_actor_of_the_best_evaluation(tmp_path, room_world, monkeypatch):

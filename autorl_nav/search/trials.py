@@ -89,7 +89,7 @@ def run_reeval(job: ReevalJob) -> dict:
     params = EnvParams(**{k: jnp.asarray(v) for k, v in job.env_params.items()})
     world = worlds(job.cfg)[1]
     scenarios = eval_scenarios(job.cfg, params, world, REEVAL_SEED)
-    ev = jax.jit(evaluate, static_argnums=(0, 5))(job.cfg, layers, params, world, scenarios, REEVAL_SEED)
+    ev = jax.jit(evaluate, static_argnums=(0, 5))(job.cfg.for_eval(), layers, params, world, scenarios, REEVAL_SEED)
     return {"number": job.number, **{k: float(getattr(ev, k)) for k in ("objective", "objective_se", "success",
                                                                          "shaped_return")}}
 

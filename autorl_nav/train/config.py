@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import jax
@@ -59,6 +59,18 @@ class TrainConfig:
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"TrainConfig.{name} out of range: {getattr(self, name)!r}")
+
+    def for_chunk(self) -> TrainConfig:
+        """The static argument of the compiled init and chunk: this config with what they never read (the budget,
+        the evaluation settings, the map's name, the backend) at fixed values, so that trainings of one shape and
+        different lengths (successive halving's rungs) share one compiled program."""
+        return replace(self, map="", total_steps=self.n_envs, eval_every=1, eval_episodes=1, eval_max_steps=1,
+                       update_backend="jax")
+
+    def for_eval(self) -> TrainConfig:
+        """The static argument of the compiled evaluation: the env and the evaluation settings only, so that
+        every training (and re-evaluation) with equal evaluation shapes shares one program."""
+        return TrainConfig(env=self.env, eval_episodes=self.eval_episodes, eval_max_steps=self.eval_max_steps)
 
     @property
     def capacity_per_env(self) -> int:

@@ -46,13 +46,16 @@ def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World, seed: int 
 
 def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, scenarios: Scenario,
              seed: int = EVAL_SEED) -> EvalStats:
-    """Run the actor on every evaluation scenario twice: under eval_params (objective) and training rules (return)."""
+    """Run the actor on every evaluation scenario twice: under eval_params (objective) and training rules (return);
+    the two runs are one rollout vmapped over both rule sets (one loop to compile, not two)."""
     env = NavEnv(cfg.env)
     policy = actor_policy(cfg, actor)
     keys = jax.random.split(jax.random.fold_in(jax.random.key(seed), 1), cfg.eval_episodes)
-    strict = eval_params(params, cfg.eval_max_steps)
+    rules = jax.tree.map(lambda a, b: jnp.stack([a, b]), eval_params(params, cfg.eval_max_steps),
+                         params._replace(max_steps=jnp.minimum(params.max_steps, cfg.eval_max_steps)))
     run = lambda p: jax.vmap(lambda s, k: rollout(env, policy, p, world, s, k, cfg.eval_max_steps))(scenarios, keys)
-    ev, tr = run(strict), run(params._replace(max_steps=jnp.minimum(params.max_steps, cfg.eval_max_steps)))
+    both = jax.vmap(run)(rules)
+    ev, tr = (jax.tree.map(lambda a: a[i], both) for i in (0, 1))
     n = cfg.eval_episodes
     return EvalStats(objective=ev.objective.mean(), objective_se=ev.objective.std() / jnp.sqrt(n),
                      success=ev.success.mean(), collision=ev.collision.any(-1).mean(),

@@ -77,7 +77,7 @@ def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState):
         from autorl_nav.train.torch_chunk import torch_chunk
 
         return torch_chunk(cfg, hparams, world, state)
-    return _chunk(cfg, hparams, world, state)
+    return _chunk(cfg.for_chunk(), hparams, world, state)
 
 
 def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
@@ -101,7 +101,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     sharding = agent_sharding(cfg, k) if split else None
     hparams, key = spread((hparams, key), sharding)
     world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
-    state = _init(cfg, hparams, world, key)
+    state = _init(cfg.for_chunk(), hparams, world, key)
     run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
     history: list[tuple[int, EvalStats]] = []
     if run is not None and resume and run.has_checkpoint():
@@ -122,7 +122,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
             run.log_chunk(steps, stats, time.perf_counter() - t0)
         out_of_time = max_wall_s is not None and time.perf_counter() - t0 >= max_wall_s
         if steps >= next_eval or steps >= cfg.total_steps or out_of_time:
-            last_eval = jax.tree.map(np.asarray, _evaluate(cfg, state.actor, hparams.env, eval_world, scenarios))
+            ev = _evaluate(cfg.for_eval(), state.actor, hparams.env, eval_world, scenarios)
+            last_eval = jax.tree.map(np.asarray, ev)
             history.append((steps, last_eval))
             next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every
             if run is not None:

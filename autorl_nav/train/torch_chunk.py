@@ -57,7 +57,7 @@ def torch_chunk(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> 
     counts, loss_sum, n_learn = np.zeros((3, k)), np.zeros((k, 3)), np.zeros(k)
     for _ in range(cfg.iters_per_chunk):
         st = st._replace(actor=_jax_layers(pop.nets.actor))  # act with the latest actor
-        st, stats, learn, batch = _collect(cfg, hp, world, st)
+        st, stats, learn, batch = _collect(cfg.for_chunk(), hp, world, st)
         counts += np.stack([np.asarray(x) for x in stats])
         active = torch.from_numpy(np.array(learn))
         if cfg.updates_per_iter == 0 or not bool(active.any()):
