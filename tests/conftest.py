@@ -7,12 +7,13 @@ import tempfile
 
 import pytest
 
+from tests.xla_level import compile_fast
+
 os.environ.setdefault("AUTORL_NAV_CACHE", os.path.join(tempfile.gettempdir(), "autorl_nav_test_cache"))
 # Most tests compile more than they run: the CPU backend at LLVM -O0 takes the DDPG tests from 125 s to 71 s
 # (measured on a 2-core AMD EPYC, 2026-12-17). Set before JAX starts; subprocesses inherit it. Tests compare
 # runs made under the same flag; no test compares with figures measured at -O2 except where it says so.
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+compile_fast()
 
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 

@@ -13,13 +13,16 @@ import os
 import sys
 import tempfile
 
+from tests.xla_level import compile_fast
+
 os.environ.setdefault("AUTORL_NAV_CACHE", os.path.join(tempfile.gettempdir(), "autorl_nav_test_cache"))
 # A tiny search is compile-bound (some 230 XLA programs, each run briefly): the CPU backend at LLVM -O0 takes it
 # from 110-130 s to 90 s. Set before JAX is imported; worker processes and Ray's workers inherit it. Searches are
 # compared only with searches run here (floating-point rounding differs from -O2, so trials do too); --quick,
-# whose figures bench/autorl_quick.py documents, keeps the default.
-if "--quick" not in sys.argv and "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+# whose figures bench/autorl_quick.py documents, keeps the default (search_runs.job also takes the suite's -O0,
+# tests/conftest.py, out of its environment).
+if "--quick" not in sys.argv:
+    compile_fast()
 
 from autorl_nav.search.autorl import Search, SearchSettings  # noqa: E402
 from autorl_nav.search.presets import get_preset  # noqa: E402

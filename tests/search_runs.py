@@ -10,6 +10,8 @@ from pathlib import Path
 import optuna
 import pytest
 
+from tests.xla_level import default_level_env
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -27,8 +29,9 @@ def trials(out: Path | str, study_name: str = "autorl") -> dict:
 def job(out: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     """`python -m tests.search_job out *args` to its end (asserted successful; stderr's tail shown otherwise)."""
     cmd = [sys.executable, "-m", "tests.search_job", str(out), *args]
+    env = default_level_env() if "--quick" in args else None  # its figures were measured at the default level
     try:
-        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired as err:
         tail = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) else (err.stderr or "")
         pytest.fail(f"{' '.join(cmd[1:])} ran past {timeout:g} s; stderr ends:\n{tail[-3000:]}")

@@ -5,13 +5,13 @@ rounds differently, and the room's seeds were measured at the default): `python 
 prints the held-out success per seed as JSON (SEEDS: 4, the test's, unless given)."""
 
 import json
-import os
 import subprocess
 import sys
 
 import numpy as np
 
 from tests.search_runs import ROOT
+from tests.xla_level import default_level_env
 
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
@@ -49,9 +49,8 @@ def test_ddpg_reaches_90_percent_success_in_an_empty_room():
     asserts the best seed, and that none diverged. At -O0 the same seeds gave [0.00 0.61 0.15 0.46], and 8 seeds
     in one population [0.14 0.21 0.22 0.76 0.92 0.07 0.01 0.03]: which seed learns hangs on rounding, and this
     test passes on one draw (docs/rewards.md)."""
-    flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_backend_optimization_level" not in f)
     done = subprocess.run([sys.executable, "-m", "tests.test_learning"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=1800, env={**os.environ, "XLA_FLAGS": flags})
+                          timeout=1800, env=default_level_env())
     assert done.returncode == 0, done.stderr[-3000:]
     got = json.loads(done.stdout.strip().splitlines()[-1])
     success = np.asarray(got["success"])
