@@ -7,7 +7,7 @@ import pytest
 
 from autorl_nav.env.config import make_config
 from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
-from autorl_nav.train.ddpg import chunk, init_agent, iteration, update
+from autorl_nav.train.ddpg import chunk, init_agent, iteration, target_smoothing, update
 from autorl_nav.train.replay import Replay, _stack, init_replay, replay_bytes, sample
 from autorl_nav.policies.networks import critic_apply, obs_scale
 
@@ -92,6 +92,17 @@ def test_critic_learns_the_known_q_of_probe_environments(case, critic, room_worl
         # queried at random actions: with the action at the input Q extrapolates further (measured within 0.04)
         tol = 0.05 if cfg.critic_embed else 0.1
         assert np.allclose(np.asarray(got), q, atol=tol), (case, q, np.asarray(got))
+
+
+def test_target_smoothing_is_off_by_default_and_clipped():
+    key = jax.random.key(6)
+    assert not np.asarray(target_smoothing(make_hparams("p2p"), key, (4096, 2))).any()  # the paper's DDPG
+    wide = np.asarray(target_smoothing(make_hparams("p2p", target_noise=0.2, target_noise_clip=5.0), key, (4096, 2)))
+    assert abs(wide.std() - 0.2) < 0.01 and abs(wide.mean()) < 0.01
+    clipped = np.asarray(target_smoothing(make_hparams("p2p", target_noise=0.2, target_noise_clip=0.1), key, (4096, 2)))
+    assert np.abs(clipped).max() == np.float32(0.1) and (np.abs(clipped) == np.float32(0.1)).mean() > 0.5
+    with pytest.raises(ValueError, match="target_noise_clip"):
+        make_hparams("p2p", target_noise_clip=0.0)
 
 
 def _short_run(cfg, hps, keys, world, chunks=3):

@@ -13,7 +13,7 @@ from autorl_nav.env.config import make_config  # noqa: E402
 from autorl_nav.policies.networks import obs_scale  # noqa: E402
 from autorl_nav.train import torch_update as tu  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams  # noqa: E402
-from autorl_nav.train.ddpg import init_agent, iteration, update  # noqa: E402
+from autorl_nav.train.ddpg import init_agent, iteration, target_smoothing, update  # noqa: E402
 from autorl_nav.train.replay import sample  # noqa: E402
 
 CFG = TrainConfig(env=make_config("p2p"), n_envs=4, buffer_size=4_000, batch_size=64, updates_per_iter=0,
@@ -22,9 +22,11 @@ K = 3
 
 
 def _population(room_world):
-    """K agents with different learning rates, penalties and seeds, after 60 steps of random actions."""
+    """K agents with different learning rates, penalties, target smoothing (none for agent 0) and seeds, after 60
+    steps of random actions."""
     hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (i + 1), critic_lr=1e-3 / (i + 1),
-                                     preact_penalty=0.1 * i, gamma=0.99 - 0.01 * i) for i in range(K)])
+                                     preact_penalty=0.1 * i, gamma=0.99 - 0.01 * i, target_noise=0.2 * i,
+                                     target_noise_clip=0.3) for i in range(K)])
     st = jax.vmap(lambda h, k: init_agent(CFG, h, room_world, k))(hp, jax.random.split(jax.random.key(0), K))
     step = jax.jit(jax.vmap(lambda h, s: iteration(CFG, h, room_world, s)[0]))
     for _ in range(60):
@@ -46,7 +48,9 @@ def test_torch_update_matches_the_jax_update(room_world):
     jax_update = jax.jit(jax.vmap(lambda h, s, k: update(CFG, h, s, k)))
     for i in range(3):
         keys = jax.random.split(jax.random.key(10 + i), K)
-        losses_t = tu.update(pop, thp, *_batch(st, keys), scale)
+        noise = jax.vmap(lambda h, k: target_smoothing(h, k, (CFG.batch_size, 2)))(hp, keys)
+        assert np.abs(np.asarray(noise[0])).max() == 0 and 0 < np.abs(np.asarray(noise[1:])).max() <= 0.3
+        losses_t = tu.update(pop, thp, *_batch(st, keys), scale, None, torch.from_numpy(np.array(noise)))
         st, losses_j = jax_update(hp, st, keys)
         assert np.allclose(losses_t.numpy(), np.asarray(losses_j), rtol=1e-4, atol=1e-5)
     for ours, ref in ((pop.nets.actor, st.actor), (pop.nets.embed, st.critic["embed"]),

@@ -93,6 +93,8 @@ class Hparams(NamedTuple):
     tau: jax.Array  # () soft target update rate
     explore_sigma: jax.Array  # () Gaussian exploration noise on the normalized action
     preact_penalty: jax.Array  # () weight of the mean squared tanh input in the actor loss (keeps it unsaturated)
+    target_noise: jax.Array  # () TD3's target-policy smoothing: Gaussian noise on the target action (normalized); 0 off
+    target_noise_clip: jax.Array  # () that noise clipped to +-this
 
 
 def parse_widths(text: str | None) -> dict:
@@ -115,16 +117,18 @@ def make_train_config(task: str = "p2p", preset: str = "default", widths: str | 
 
 def make_hparams(task: str = "p2p", preset: str = "default", actor_lr: float = 3e-4, critic_lr: float = 3e-4,
                  gamma: float = 0.99, tau: float = 0.005, explore_sigma: float = 0.2, preact_penalty: float = 0.1,
-                 **env_overrides) -> Hparams:
+                 target_noise: float = 0.0, target_noise_clip: float = 0.5, **env_overrides) -> Hparams:
     """Hparams with documented defaults; env_overrides go to make_params."""
     for name, value, lo, hi in (("actor_lr", actor_lr, 0, 1), ("critic_lr", critic_lr, 0, 1), ("gamma", gamma, 0, 1),
                                 ("tau", tau, 0, 1), ("explore_sigma", explore_sigma, 0, 10),
-                                ("preact_penalty", preact_penalty, 0, 10)):
-        if not lo < value <= hi and not (name in ("explore_sigma", "preact_penalty") and value == 0):
+                                ("preact_penalty", preact_penalty, 0, 10), ("target_noise", target_noise, 0, 10),
+                                ("target_noise_clip", target_noise_clip, 0, 10)):
+        if not lo < value <= hi and not (name in ("explore_sigma", "preact_penalty", "target_noise") and value == 0):
             raise ValueError(f"Hparams.{name} out of range ({lo}, {hi}]: {value!r}")
     f = lambda v: jnp.asarray(v, jnp.float32)
     return Hparams(env=make_params(task, preset, **env_overrides), actor_lr=f(actor_lr), critic_lr=f(critic_lr),
-                   gamma=f(gamma), tau=f(tau), explore_sigma=f(explore_sigma), preact_penalty=f(preact_penalty))
+                   gamma=f(gamma), tau=f(tau), explore_sigma=f(explore_sigma), preact_penalty=f(preact_penalty),
+                   target_noise=f(target_noise), target_noise_clip=f(target_noise_clip))
 
 
 def stack_hparams(items: list[Hparams]) -> Hparams:

@@ -73,12 +73,21 @@ def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
+def target_smoothing(hp: Hparams, key: jax.Array, shape: tuple) -> jax.Array:
+    """(B, 2) TD3's noise on the target action: normal of std hp.target_noise clipped to +-hp.target_noise_clip;
+    zeros when target_noise is 0 (the paper's DDPG). Drawn from the update's key folded with 1 (sampling uses key)."""
+    noise = hp.target_noise * jax.random.normal(jax.random.fold_in(key, 1), shape)
+    return jnp.clip(noise, -hp.target_noise_clip, hp.target_noise_clip)
+
+
 def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tuple[AgentState, jax.Array]:
-    """One DDPG gradient step on a sampled batch; returns (state, (critic_loss, actor_loss, q_mean))."""
+    """One DDPG gradient step on a sampled batch, with TD3's target-policy smoothing when hp.target_noise > 0;
+    returns (state, (critic_loss, actor_loss, q_mean))."""
     scale = jnp.asarray(obs_scale(cfg.env))
     b = sample(st.replay, key, cfg.batch_size, cfg.env.history)
     norm = jnp.maximum(b.weight.sum(), 1.0)
-    next_q = critic_apply(st.critic_target, b.next_obs, actor_apply(st.actor_target, b.next_obs, scale), scale)
+    next_a = actor_apply(st.actor_target, b.next_obs, scale) + target_smoothing(hp, key, (cfg.batch_size, 2))
+    next_q = critic_apply(st.critic_target, b.next_obs, jnp.clip(next_a, -1.0, 1.0), scale)
     target = jax.lax.stop_gradient(b.rewards + hp.gamma * (1.0 - b.terminated) * next_q)
 
     def critic_loss(c):
@@ -145,12 +154,14 @@ def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tu
 
 
 def collect_and_sample(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState):
-    """collect, then the updates_per_iter batches that iteration's updates would draw (same keys), for an update
-    that runs outside JAX. Returns (state, stats, learn, Batch with a leading (updates_per_iter,) axis)."""
+    """collect, then the updates_per_iter batches and target-action noises that iteration's updates would draw
+    (same keys), for an update that runs outside JAX. Returns (state, stats, learn, Batch and (B, 2) noise, each
+    with a leading (updates_per_iter,) axis)."""
     st, stats, learn, k_upd = collect(cfg, hp, world, st)
     keys = jax.random.split(k_upd, cfg.updates_per_iter)
     batches = jax.vmap(lambda k: sample(st.replay, k, cfg.batch_size, cfg.env.history))(keys)
-    return st, stats, learn, batches
+    noise = jax.vmap(lambda k: target_smoothing(hp, k, (cfg.batch_size, 2)))(keys)
+    return st, stats, learn, batches, noise
 
 
 def chunk(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, ChunkStats]:

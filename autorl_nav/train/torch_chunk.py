@@ -57,14 +57,15 @@ def torch_chunk(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> 
     counts, loss_sum, n_learn = np.zeros((3, k)), np.zeros((k, 3)), np.zeros(k)
     for _ in range(cfg.iters_per_chunk):
         st = st._replace(actor=_jax_layers(pop.nets.actor))  # act with the latest actor
-        st, stats, learn, batch = _collect(cfg.for_chunk(), hp, world, st)
+        st, stats, learn, batch, noise = _collect(cfg.for_chunk(), hp, world, st)
         counts += np.stack([np.asarray(x) for x in stats])
         active = torch.from_numpy(np.array(learn))
         if cfg.updates_per_iter == 0 or not bool(active.any()):
             continue
         obs, actions, rewards, next_obs, terminated, weight = (_tensor(x) for x in batch)
+        noise = _tensor(noise)
         losses = torch.stack([tu.update(pop, thp, obs[:, u], actions[:, u], rewards[:, u], next_obs[:, u],
-                                        terminated[:, u], weight[:, u], scale, active)
+                                        terminated[:, u], weight[:, u], scale, active, noise[:, u])
                               for u in range(cfg.updates_per_iter)]).mean(0).numpy()
         on = active.numpy()
         loss_sum[on] += losses[on]

@@ -1,8 +1,8 @@
 """The DDPG update of `autorl_nav.train.ddpg.update` for a whole population in PyTorch (bmm over the agent axis).
 
 On this CPU PyTorch's batched matmuls run the update's small layers about 2.4 times faster than XLA
-(bench/update_backends.py). Same math as the JAX update: the critic step, then the actor step on the updated
-critic with the tanh-input penalty, Adam (optax's scale_by_adam), soft target updates, and a per-agent
+(bench/update_backends.py). Same math as the JAX update: the critic step (with TD3's target smoothing, drawn in
+JAX), then the actor step on the updated critic with the tanh-input penalty, Adam (optax's scale_by_adam), soft target updates, and a per-agent
 divergence guard. Params are (K, ...) tensors converted from and to the JAX AgentState.
 """
 
@@ -137,13 +137,18 @@ def _finite_per_agent(*tensors: torch.Tensor) -> torch.Tensor:
 
 @torch.no_grad()
 def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_obs, terminated, weight,
-           scale: torch.Tensor, active: torch.Tensor | None = None) -> torch.Tensor:
+           scale: torch.Tensor, active: torch.Tensor | None = None,
+           target_noise: torch.Tensor | None = None) -> torch.Tensor:
     """One DDPG step for every agent where active (K,) bool (default all), in place. Inputs (K, B, ...) as
-    autorl_nav.train.replay.Batch, scale (obs_dim,). Returns (K, 3) (critic loss, actor loss, mean Q)."""
+    autorl_nav.train.replay.Batch, scale (obs_dim,), target_noise (K, B, 2) added to the target action
+    (ddpg.target_smoothing; default none). Returns (K, 3) (critic loss, actor loss, mean Q)."""
     obs, next_obs = obs * scale, next_obs * scale
     norm = torch.clamp(weight.sum(1, keepdim=True), min=1.0)  # (K, 1)
     gamma = hp.gamma[:, :, 0]
-    next_q = _q(pop.target.embed, pop.target.joint, next_obs, torch.tanh(_mlp(pop.target.actor, next_obs)))
+    next_a = torch.tanh(_mlp(pop.target.actor, next_obs))
+    if target_noise is not None:
+        next_a = torch.clamp(next_a + target_noise, -1.0, 1.0)
+    next_q = _q(pop.target.embed, pop.target.joint, next_obs, next_a)
     target = rewards + gamma * (1.0 - terminated) * next_q
     live = ~pop.diverged if active is None else ~pop.diverged & active
 
