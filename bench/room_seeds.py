@@ -1,0 +1,72 @@
+"""Seed sensitivity: one population of K seeds of the learning test's room recipe (tests/test_learning.py), or a
+variant of it, split over the cores; prints each evaluation's per-seed held-out success, then how each seed's
+final actor fails: the fractions of evaluation episodes that succeed, collide or time out, and for the time-outs
+the median final and closest goal distance [m] and mean v [m/s] and |omega| [rad/s].
+
+Usage (from the repository root):
+  python bench/room_seeds.py 16 60000                                   # the test's recipe, 16 seeds
+  python bench/room_seeds.py 16 60000 "dict(target_noise=0.0)"          # a make_hparams variant
+  python bench/room_seeds.py 16 200000 "dict()" 50000                   # evaluate every 50k steps
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from autorl_nav.env.config import eval_params  # noqa: E402
+from autorl_nav.env.env import NavEnv  # noqa: E402
+from autorl_nav.eval.rollout import rollout  # noqa: E402
+from autorl_nav.train.config import stack_hparams  # noqa: E402
+from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
+from autorl_nav.train.evaluate import EVAL_SEED, actor_policy, eval_scenarios  # noqa: E402
+from autorl_nav.train.loop import train  # noqa: E402
+from tests.test_learning import room_setup  # noqa: E402
+
+
+def failure_modes(cfg, actor, hp, world) -> dict:
+    """How one actor ends its held-out evaluation episodes (the evaluation's scenarios and rules)."""
+    env, rules = NavEnv(cfg.env), eval_params(hp.env, cfg.eval_max_steps)
+    keys = jax.random.split(jax.random.fold_in(jax.random.key(EVAL_SEED), 1), cfg.eval_episodes)
+    run = jax.jit(jax.vmap(lambda s, k: rollout(env, actor_policy(cfg, actor), rules, world, s, k,
+                                                cfg.eval_max_steps)))
+    tr = jax.tree.map(np.asarray, run(eval_scenarios(cfg, hp.env, world), keys))
+    crash, win = tr.collision.any(-1), tr.success
+    out = ~win & ~crash
+    dist = np.where(tr.alive, -tr.terms["goal_dist"], np.nan)  # [m] each step inside the episode
+    last = dist[np.arange(len(dist)), tr.alive.sum(1) - 1]
+    mean = lambda x: round(float(np.nanmean(x[out])), 2) if out.any() else None
+    median = lambda x: round(float(np.nanmedian(x[out])), 2) if out.any() else None
+    return {"success": float(win.mean()), "collision": float(crash.mean()), "timeout": float(out.mean()),
+            "timeout_final_dist_m": median(last), "timeout_closest_dist_m": median(np.nanmin(dist, 1)),
+            "timeout_v": mean(np.where(tr.alive, tr.actions[..., 0], np.nan)),
+            "timeout_abs_omega": mean(np.where(tr.alive, np.abs(tr.actions[..., 1]), np.nan))}
+
+
+def main() -> None:
+    use_cpu_cores()  # before JAX computes: the population split over the cores (train.devices)
+    seeds, steps = int(sys.argv[1]), int(sys.argv[2])
+    variant = eval(sys.argv[3], {"dict": dict}) if len(sys.argv) > 3 else {}  # a dict, by design
+    world, cfg, hp = room_setup(steps, int(sys.argv[4]) if len(sys.argv) > 4 else steps, **variant)
+    t0 = time.perf_counter()
+    res = train(cfg, stack_hparams([hp] * seeds), jax.random.split(jax.random.key(0), seeds), world=world)
+    success = np.asarray(res.curves["success"])
+    print(json.dumps({"seeds": seeds, "variant": variant, "env_steps": res.eval_steps.tolist(),
+                      "success": np.round(success.astype(float), 2).tolist(),
+                      "final_mean": round(float(success[-1].mean()), 3),
+                      "final_at_least_0.9": int((success[-1] >= 0.9).sum()), "failed": res.failed.tolist(),
+                      "wall_s": round(time.perf_counter() - t0)}))
+    for i in range(seeds):
+        actor = jax.tree.map(lambda a: a[i], res.state.actor)
+        print(json.dumps({"seed": i, **failure_modes(cfg, actor, hp, world)}))
+
+
+if __name__ == "__main__":
+    main()
