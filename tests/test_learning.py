@@ -45,7 +45,7 @@ def room_training(seeds: int = SEEDS) -> dict:
 
     world, cfg, hp = room_setup()
     # one device, as measured: split over two, each device compiles for 2 agents and the same seeds round
-    # differently; that run gave [0.12 0.18 0.35 0.24]. The margin is one of seeds, not of the recipe.
+    # differently (other seeds learn). The margin is one of seeds, not of the recipe.
     res = train(cfg, stack_hparams([hp] * seeds), jax.random.split(jax.random.key(0), seeds), world=world,
                 progress=False, split=False)
     return {"success": np.asarray(res.curves["success"][-1]).tolist(), "failed": np.asarray(res.failed).tolist(),
