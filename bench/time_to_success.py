@@ -47,7 +47,7 @@ def widths_suffix(widths: dict | None) -> str:
 
 
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
-             widths: dict | None = None) -> list[dict]:
+             widths: dict | None = None, target_noise: float = 0.0) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
@@ -57,14 +57,15 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
     cfg = cfgs.pop()
-    hp = stack_hparams([make_hparams("p2p", p) for p in presets for _ in range(seeds)])
+    hp = stack_hparams([make_hparams("p2p", p, target_noise=target_noise) for p in presets for _ in range(seeds)])
     keys = jax.vmap(jax.random.key)(jnp.arange(len(presets) * seeds))
     with tempfile.TemporaryDirectory() as tmp:
         res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60)
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
-    suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths)
+    suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths) + (
+        f"-smooth{target_noise:g}" if target_noise else "")
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -163,6 +164,7 @@ def main() -> None:
     p.add_argument("--no-sb3", action="store_true")
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
+    p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
@@ -170,7 +172,8 @@ def main() -> None:
     if args.ours_from:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
     else:
-        results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths)
+        results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
+                           args.target_noise)
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every, widths))
     for r in results:
