@@ -22,22 +22,16 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autorl_nav.env.config import eval_params  # noqa: E402
-from autorl_nav.env.env import NavEnv  # noqa: E402
-from autorl_nav.eval.rollout import rollout  # noqa: E402
 from autorl_nav.train.config import stack_hparams  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
-from autorl_nav.train.evaluate import EVAL_SEED, actor_policy, eval_scenarios  # noqa: E402
+from autorl_nav.train.evaluate import eval_scenarios, rollouts  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
 from tests.test_learning import room_setup  # noqa: E402
 
 
-def failure_modes(cfg, actor, hp, world) -> dict:
-    """How one actor ends its held-out evaluation episodes (the evaluation's scenarios and rules)."""
-    env, rules = NavEnv(cfg.env), eval_params(hp.env, cfg.eval_max_steps)
-    keys = jax.random.split(jax.random.fold_in(jax.random.key(EVAL_SEED), 1), cfg.eval_episodes)
-    run = jax.jit(jax.vmap(lambda s, k: rollout(env, actor_policy(cfg, actor), rules, world, s, k,
-                                                cfg.eval_max_steps)))
-    tr = jax.tree.map(np.asarray, run(eval_scenarios(cfg, hp.env, world), keys))
+def failure_modes(tr) -> dict:
+    """How one actor ends its held-out evaluation episodes, from its (n, ...) evaluation-rule trajectories."""
+    tr = jax.tree.map(np.asarray, tr)
     crash, win = tr.collision.any(-1), tr.success
     out = ~win & ~crash
     dist = np.where(tr.alive, -tr.terms["goal_dist"], np.nan)  # [m] each step inside the episode
@@ -63,9 +57,11 @@ def main() -> None:
                       "final_mean": round(float(success[-1].mean()), 3),
                       "final_at_least_0.9": int((success[-1] >= 0.9).sum()), "failed": res.failed.tolist(),
                       "wall_s": round(time.perf_counter() - t0)}))
+    rules = eval_params(hp.env, cfg.eval_max_steps)
+    scenarios = eval_scenarios(cfg, hp.env, world)
+    run = jax.jit(lambda actor: rollouts(cfg, actor, rules, world, scenarios))  # one compile for every seed
     for i in range(seeds):
-        actor = jax.tree.map(lambda a: a[i], res.state.actor)
-        print(json.dumps({"seed": i, **failure_modes(cfg, actor, hp, world)}))
+        print(json.dumps({"seed": i, **failure_modes(run(jax.tree.map(lambda a: a[i], res.state.actor)))}))
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from autorl_nav.env.config import EnvParams, eval_params
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.state import Scenario
 from autorl_nav.eval.episodes import scenarios
-from autorl_nav.eval.rollout import rollout
+from autorl_nav.eval.rollout import Trajectory, rollout
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.networks import actor_apply, obs_scale, to_env_action
 from autorl_nav.sim.grid import World
@@ -44,17 +44,22 @@ def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World, seed: int 
     return scenarios(NavEnv(cfg.env), params, world, cfg.eval_episodes, seed)
 
 
+def rollouts(cfg: TrainConfig, actor: list, rules: EnvParams, world: World, scenarios: Scenario,
+             seed: int = EVAL_SEED) -> Trajectory:
+    """(n, ...) the actor's trajectories on every evaluation scenario under one rule set, with the evaluation's
+    noise keys."""
+    env, policy = NavEnv(cfg.env), actor_policy(cfg, actor)
+    keys = jax.random.split(jax.random.fold_in(jax.random.key(seed), 1), cfg.eval_episodes)
+    return jax.vmap(lambda s, k: rollout(env, policy, rules, world, s, k, cfg.eval_max_steps))(scenarios, keys)
+
+
 def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, scenarios: Scenario,
              seed: int = EVAL_SEED) -> EvalStats:
     """Run the actor on every evaluation scenario twice: under eval_params (objective) and training rules (return);
     the two runs are one rollout vmapped over both rule sets (one loop to compile, not two)."""
-    env = NavEnv(cfg.env)
-    policy = actor_policy(cfg, actor)
-    keys = jax.random.split(jax.random.fold_in(jax.random.key(seed), 1), cfg.eval_episodes)
     rules = jax.tree.map(lambda a, b: jnp.stack([a, b]), eval_params(params, cfg.eval_max_steps),
                          params._replace(max_steps=jnp.minimum(params.max_steps, cfg.eval_max_steps)))
-    run = lambda p: jax.vmap(lambda s, k: rollout(env, policy, p, world, s, k, cfg.eval_max_steps))(scenarios, keys)
-    both = jax.vmap(run)(rules)
+    both = jax.vmap(lambda p: rollouts(cfg, actor, p, world, scenarios, seed))(rules)
     ev, tr = (jax.tree.map(lambda a: a[i], both) for i in (0, 1))
     n = cfg.eval_episodes
     return EvalStats(objective=ev.objective.mean(), objective_se=ev.objective.std() / jnp.sqrt(n),
