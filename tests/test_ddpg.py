@@ -37,6 +37,30 @@ def test_replay_rebuilds_the_stacked_observations_the_env_returned(room_world):
     assert float(b.weight.min()) == 0.0 and float(b.weight.max()) == 1.0  # autoreset steps are masked out
 
 
+def test_n_step_returns_stop_at_episode_ends_and_at_the_newest_step():
+    # one env, frame = step number: episode 0-2 terminates at 2, step 3 is its autoreset; episode 4-6 is
+    # truncated at 6 (step 7 its autoreset); episode 8-9 is still running (count 10: step 9 has no next frame)
+    n, gamma = 10, 0.5
+    rb = Replay(frames=jnp.arange(n, dtype=jnp.float32).reshape(1, n, 1), actions=jnp.zeros((1, n, 2)),
+                rewards=jnp.arange(1, n + 1, dtype=jnp.float32)[None], terminated=jnp.asarray([[s == 2 for s in range(n)]]),
+                valid=jnp.asarray([[s not in (3, 7) for s in range(n)]]),
+                start=jnp.asarray([[0] * 4 + [4] * 4 + [8] * 2], jnp.int32), count=jnp.int32(n))
+    r = lambda s: s + 1.0
+    expect = {  # step: (reward sum, horizon, terminated); the next observation is `horizon` steps on
+        0: (r(0) + gamma * r(1) + gamma**2 * r(2), 3, True), 1: (r(1) + gamma * r(2), 2, True), 2: (r(2), 1, True),
+        4: (r(4) + gamma * r(5) + gamma**2 * r(6), 3, False), 5: (r(5) + gamma * r(6), 2, False), 6: (r(6), 1, False),
+        8: (r(8), 1, False)}
+    b = jax.tree.map(np.asarray, sample(rb, jax.random.key(0), 512, history=1, n_step=3, gamma=gamma))
+    steps = b.obs[:, 0].astype(int)
+    assert set(steps[b.weight > 0]) == set(expect) and set(steps[b.weight == 0]) <= {3, 7}
+    for i in np.flatnonzero(b.weight):
+        want, horizon, term = expect[steps[i]]
+        assert (b.rewards[i], b.horizon[i], b.terminated[i], b.next_obs[i, 0]) == (want, horizon, term, steps[i] + horizon)
+    one = jax.tree.map(np.asarray, sample(rb, jax.random.key(0), 512, history=1))
+    assert np.array_equal(one.rewards, steps + 1.0) and np.all(one.horizon == 1)  # n_step 1: one-step transitions
+    assert np.array_equal(one.next_obs[:, 0], steps + 1)
+
+
 def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb():
     frame_dim = make_config("p2p").frame_dim
     per_agent = replay_bytes(n_envs=8, capacity=1_000_000 // 8, frame_dim=frame_dim)
@@ -92,6 +116,23 @@ def test_critic_learns_the_known_q_of_probe_environments(case, critic, room_worl
         # queried at random actions: with the action at the input Q extrapolates further (measured within 0.04)
         tol = 0.05 if cfg.critic_embed else 0.1
         assert np.allclose(np.asarray(got), q, atol=tol), (case, q, np.asarray(got))
+
+
+def test_n_step_targets_learn_the_known_q_of_a_three_step_probe(room_world):
+    # A -(0)-> B -(0)-> C -(1)-> end with 2-step returns: Q(A) bootstraps from C two steps on, Q(B) ends at the goal
+    cfg = TrainConfig(env=make_config("p2p", history=1), **{**TINY, "buffer_size": 4 * 4 * 50, "batch_size": 128,
+                                                            "n_step": 2})
+    hp = make_hparams("p2p", gamma=0.9, critic_lr=3e-3, actor_lr=1e-6)
+    f = cfg.env.frame_dim
+    a, b, c, t = (np.full(f, v, np.float32) for v in (0.2, 0.5, 0.8, 0.0))
+    st = _probe_state(cfg, hp, room_world, [a, b, c, t], [0.0, 0.0, 1.0, 0.0], [False, False, True, False],
+                      [True, True, True, False], [0, 0, 0, 0])
+    st = _train_updates(cfg, hp, st, 3000)
+    scale = jnp.asarray(obs_scale(cfg.env))
+    for obs, q in ((a, 0.81), (b, 0.9), (c, 1.0)):
+        got = critic_apply(st.critic, jnp.tile(jnp.asarray(obs), (16, 1)),
+                           jax.random.uniform(jax.random.key(2), (16, 2), minval=-1, maxval=1), scale)
+        assert np.allclose(np.asarray(got), q, atol=0.05), (q, np.asarray(got))
 
 
 def test_target_smoothing_is_off_by_default_and_clipped():

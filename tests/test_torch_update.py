@@ -34,23 +34,28 @@ def _population(room_world):
     return hp, st
 
 
-def _batch(st, keys):
-    """(K, B, ...) torch tensors of the batch each agent's JAX update draws with its key."""
-    b = jax.vmap(lambda rb, k: sample(rb, k, CFG.batch_size, CFG.env.history))(st.replay, keys)
+def _batch(st, keys, gamma=None, n_step=1):
+    """(K, B, ...) torch tensors of the batch each agent's JAX update draws with its key (its horizon last)."""
+    gamma = jnp.ones(keys.shape[0]) if gamma is None else gamma
+    b = jax.vmap(lambda rb, k, g: sample(rb, k, CFG.batch_size, CFG.env.history, n_step, g))(st.replay, keys, gamma)
     t = lambda x: torch.from_numpy(np.array(x, np.float32))
-    return t(b.obs), t(b.actions), t(b.rewards), t(b.next_obs), t(b.terminated), t(b.weight)
+    return t(b.obs), t(b.actions), t(b.rewards), t(b.next_obs), t(b.terminated), t(b.weight), t(b.horizon)
 
 
-def test_torch_update_matches_the_jax_update(room_world):
+@pytest.mark.parametrize("n_step", [1, 3])
+def test_torch_update_matches_the_jax_update(room_world, n_step):
     hp, st = _population(room_world)
     pop, thp = tu.from_agents(st), tu.torch_hparams(hp)
     scale = torch.from_numpy(obs_scale(CFG.env))
-    jax_update = jax.jit(jax.vmap(lambda h, s, k: update(CFG, h, s, k)))
+    cfg = dataclasses.replace(CFG, n_step=n_step)
+    jax_update = jax.jit(jax.vmap(lambda h, s, k: update(cfg, h, s, k)))
     for i in range(3):
         keys = jax.random.split(jax.random.key(10 + i), K)
         noise = jax.vmap(lambda h, k: target_smoothing(h, k, (CFG.batch_size, 2)))(hp, keys)
         assert np.abs(np.asarray(noise[0])).max() == 0 and 0 < np.abs(np.asarray(noise[1:])).max() <= 0.3
-        losses_t = tu.update(pop, thp, *_batch(st, keys), scale, None, torch.from_numpy(np.array(noise)))
+        *batch, horizon = _batch(st, keys, hp.gamma, n_step)
+        assert horizon.max() == n_step  # n-step sums where the episode goes on
+        losses_t = tu.update(pop, thp, *batch, scale, None, torch.from_numpy(np.array(noise)), horizon)
         st, losses_j = jax_update(hp, st, keys)
         assert np.allclose(losses_t.numpy(), np.asarray(losses_j), rtol=1e-4, atol=1e-5)
     for ours, ref in ((pop.nets.actor, st.actor), (pop.nets.embed, st.critic["embed"]),
@@ -65,7 +70,7 @@ def test_a_diverging_agent_stops_and_the_others_go_on(room_world):
     hp, st = _population(room_world)
     pop, thp = tu.from_agents(st), tu.torch_hparams(hp)
     before = [w.clone() for w, _ in pop.nets.actor]
-    obs, actions, rewards, next_obs, terminated, weight = _batch(st, jax.random.split(jax.random.key(1), K))
+    obs, actions, rewards, next_obs, terminated, weight, _ = _batch(st, jax.random.split(jax.random.key(1), K))
     rewards[1] = float("nan")
     tu.update(pop, thp, obs, actions, rewards, next_obs, terminated, weight, torch.from_numpy(obs_scale(CFG.env)))
     assert pop.diverged.tolist() == [False, True, False]

@@ -125,3 +125,10 @@ def test_a_population_split_over_two_devices_trains_as_on_one(tmp_path, room_wor
     for a, b in zip(jax.tree.leaves(split.state.replay), jax.tree.leaves(whole.state.replay)):
         assert np.allclose(np.asarray(a), np.asarray(b), atol=1e-5)
     assert np.allclose(split.curves["objective"], whole.curves["objective"])
+
+
+def test_a_wall_clock_budget_shortens_the_progress_bar_to_the_steps_it_can_reach():
+    assert loop.budget_total(6_000_000, 0, None, 3000.0) == 6_000_000  # no rate yet: the whole run
+    assert loop.budget_total(6_000_000, 100_000, 1000.0, 3000.0) == 3_100_000  # the budget binds
+    assert loop.budget_total(6_000_000, 100_000, 1000.0, 10**6) == 6_000_000  # the steps bind
+    assert loop.budget_total(6_000_000, 100_000, 1000.0, -5.0) == 100_000  # out of time: done

@@ -30,6 +30,7 @@ class TrainConfig:
     buffer_size: int = 200_000  # replay transitions per agent
     batch_size: int = 256
     updates_per_iter: int = 2  # gradient updates per iteration of n_envs env steps (UTD = this / n_envs)
+    n_step: int = 1  # 1 to 20 steps of reward summed before bootstrapping (1: the paper's one-step DDPG target)
     learning_starts: int = 5_000  # env steps per agent of uniform random actions before updates
     total_steps: int = 400_000  # env steps per agent
     iters_per_chunk: int = 250  # iterations per compiled chunk (progress, logs and checkpoints between chunks)
@@ -48,6 +49,7 @@ class TrainConfig:
             "batch_size": self.batch_size >= 1,
             "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2),
             "updates_per_iter": self.updates_per_iter >= 0,
+            "n_step": 1 <= self.n_step <= 20,
             "learning_starts": self.learning_starts >= 0,
             "total_steps": self.total_steps >= self.n_envs,
             "iters_per_chunk": self.iters_per_chunk >= 1,

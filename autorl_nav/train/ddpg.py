@@ -13,7 +13,7 @@ from autorl_nav.env.state import EnvState
 from autorl_nav.policies.networks import actor_apply, critic_apply, init_actor, init_critic, mlp, obs_scale, to_env_action
 from autorl_nav.sim.grid import World
 from autorl_nav.train.config import Hparams, TrainConfig
-from autorl_nav.train.replay import Replay, add, init_replay, sample
+from autorl_nav.train.replay import Batch, Replay, add, init_replay, sample
 
 _ADAM = optax.scale_by_adam()
 
@@ -80,15 +80,22 @@ def target_smoothing(hp: Hparams, key: jax.Array, shape: tuple) -> jax.Array:
     return jnp.clip(noise, -hp.target_noise_clip, hp.target_noise_clip)
 
 
+def bootstrap_discount(cfg: TrainConfig, hp: Hparams, b: Batch) -> jax.Array:
+    """(B,) factor of the next Q in the TD target: gamma ** horizon (gamma for one-step returns), 0 where the
+    episode terminated within the horizon."""
+    return (hp.gamma if cfg.n_step == 1 else hp.gamma**b.horizon) * (1.0 - b.terminated)
+
+
 def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tuple[AgentState, jax.Array]:
-    """One DDPG gradient step on a sampled batch, with TD3's target-policy smoothing when hp.target_noise > 0;
+    """One DDPG gradient step on a sampled batch (n-step returns when cfg.n_step > 1), with TD3's target-policy
+    smoothing when hp.target_noise > 0;
     returns (state, (critic_loss, actor_loss, q_mean))."""
     scale = jnp.asarray(obs_scale(cfg.env))
-    b = sample(st.replay, key, cfg.batch_size, cfg.env.history)
+    b = sample(st.replay, key, cfg.batch_size, cfg.env.history, cfg.n_step, hp.gamma)
     norm = jnp.maximum(b.weight.sum(), 1.0)
     next_a = actor_apply(st.actor_target, b.next_obs, scale) + target_smoothing(hp, key, (cfg.batch_size, 2))
     next_q = critic_apply(st.critic_target, b.next_obs, jnp.clip(next_a, -1.0, 1.0), scale)
-    target = jax.lax.stop_gradient(b.rewards + hp.gamma * (1.0 - b.terminated) * next_q)
+    target = jax.lax.stop_gradient(b.rewards + bootstrap_discount(cfg, hp, b) * next_q)
 
     def critic_loss(c):
         q = critic_apply(c, b.obs, b.actions, scale)
@@ -159,7 +166,7 @@ def collect_and_sample(cfg: TrainConfig, hp: Hparams, world: World, st: AgentSta
     with a leading (updates_per_iter,) axis)."""
     st, stats, learn, k_upd = collect(cfg, hp, world, st)
     keys = jax.random.split(k_upd, cfg.updates_per_iter)
-    batches = jax.vmap(lambda k: sample(st.replay, k, cfg.batch_size, cfg.env.history))(keys)
+    batches = jax.vmap(lambda k: sample(st.replay, k, cfg.batch_size, cfg.env.history, cfg.n_step, hp.gamma))(keys)
     noise = jax.vmap(lambda k: target_smoothing(hp, k, (cfg.batch_size, 2)))(keys)
     return st, stats, learn, batches, noise
 

@@ -80,6 +80,12 @@ def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState):
     return _chunk(cfg.for_chunk(), hparams, world, state)
 
 
+def budget_total(total: int, done: int, rate: float | None, left_s: float) -> int:
+    """Env steps the progress bar expects: total, or fewer where the steps per second (rate) cannot reach it in the
+    left_s seconds of wall-clock budget left (so its ETA is the budget's, not that of a total never reached)."""
+    return total if not rate else int(min(total, done + rate * max(left_s, 0.0)))
+
+
 def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
           resume: bool = False, progress: bool = True, world=None, eval_world=None,
           max_wall_s: float | None = None, split: bool = True) -> TrainResult:
@@ -131,7 +137,11 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
                 run.save_best(state, history)
                 run.save(state, history)
         bar.update(per_chunk * k)
-        budget = {} if max_wall_s is None else {"budget_left_s": f"{max(max_wall_s - time.perf_counter() + t0, 0):.0f}"}
+        budget = {}
+        if max_wall_s is not None:
+            left = max_wall_s - time.perf_counter() + t0
+            bar.total = budget_total(n_chunks * per_chunk * k, bar.n, bar.format_dict["rate"], left)
+            budget = {"budget_left_s": f"{max(left, 0):.0f}"}
         bar.set_postfix(train_success=f"{train_success:.2f}",
                         eval_objective=f"{float(np.mean(last_eval.objective)):.2f}" if last_eval is not None else "-",
                         **budget)

@@ -48,9 +48,10 @@ class Batch(NamedTuple):
     obs: jax.Array  # (B, obs_dim)
     actions: jax.Array  # (B, act_dim)
     rewards: jax.Array  # (B,)
-    next_obs: jax.Array  # (B, obs_dim)
-    terminated: jax.Array  # (B,) bool
+    next_obs: jax.Array  # (B, obs_dim) the observation to bootstrap from, `horizon` steps after obs
+    terminated: jax.Array  # (B,) bool: the episode terminated within the horizon (no bootstrap)
     weight: jax.Array  # (B,) 1 for real transitions, 0 for autoreset steps (masked out of the losses)
+    horizon: jax.Array  # (B,) float32 env steps summed in rewards (1 for one-step returns): bootstrap by gamma**horizon
 
 
 def _stack(rb: Replay, env: jax.Array, step: jax.Array, history: int) -> jax.Array:
@@ -61,8 +62,10 @@ def _stack(rb: Replay, env: jax.Array, step: jax.Array, history: int) -> jax.Arr
     return rb.frames[env[:, None], steps % cap].reshape(step.shape[0], -1)
 
 
-def sample(rb: Replay, key: jax.Array, batch: int, history: int) -> Batch:
-    """Uniform batch over the stored transitions whose next frame is stored and whose stack is still in memory."""
+def sample(rb: Replay, key: jax.Array, batch: int, history: int, n_step: int = 1, gamma: jax.Array | float = 1.0) -> Batch:
+    """Uniform batch over the stored transitions whose next frame is stored and whose stack is still in memory.
+    With n_step > 1, rewards are the discounted sum over up to n_step steps of the transition's episode (fewer where
+    the episode ends or the memory's newest step comes first), next_obs the observation after them."""
     n_envs, cap = rb.frames.shape[:2]
     lo = jnp.maximum(rb.count - cap + history - 1, 0)
     hi = rb.count - 1  # exclusive: step count - 1 has no next frame yet
@@ -70,6 +73,17 @@ def sample(rb: Replay, key: jax.Array, batch: int, history: int) -> Batch:
     env = jax.random.randint(k_env, (batch,), 0, n_envs)
     step = jax.random.randint(k_step, (batch,), lo, jnp.maximum(hi, lo + 1))
     slot = step % cap
-    return Batch(obs=_stack(rb, env, step, history), actions=rb.actions[env, slot], rewards=rb.rewards[env, slot],
-                 next_obs=_stack(rb, env, step + 1, history), terminated=rb.terminated[env, slot],
-                 weight=(rb.valid[env, slot] & (step < hi)).astype(jnp.float32))
+    rewards, terminated, horizon = rb.rewards[env, slot], rb.terminated[env, slot], jnp.ones(batch, jnp.int32)
+    going = ~terminated & rb.valid[env, (step + 1) % cap]  # the episode goes on after this transition
+    discount = jnp.float32(1.0)
+    for j in range(1, n_step):  # static: n_step - 1 further transitions of the same episode, where stored
+        s = (step + j) % cap
+        use = going & (step + j < hi)
+        discount = discount * gamma
+        rewards = rewards + jnp.where(use, discount * rb.rewards[env, s], 0.0)
+        terminated = terminated | (use & rb.terminated[env, s])
+        horizon = horizon + use
+        going = use & ~rb.terminated[env, s] & rb.valid[env, (s + 1) % cap]
+    return Batch(obs=_stack(rb, env, step, history), actions=rb.actions[env, slot], rewards=rewards,
+                 next_obs=_stack(rb, env, step + horizon, history), terminated=terminated,
+                 weight=(rb.valid[env, slot] & (step < hi)).astype(jnp.float32), horizon=horizon.astype(jnp.float32))

@@ -62,10 +62,10 @@ def torch_chunk(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> 
         active = torch.from_numpy(np.array(learn))
         if cfg.updates_per_iter == 0 or not bool(active.any()):
             continue
-        obs, actions, rewards, next_obs, terminated, weight = (_tensor(x) for x in batch)
+        obs, actions, rewards, next_obs, terminated, weight, horizon = (_tensor(x) for x in batch)
         noise = _tensor(noise)
         losses = torch.stack([tu.update(pop, thp, obs[:, u], actions[:, u], rewards[:, u], next_obs[:, u],
-                                        terminated[:, u], weight[:, u], scale, active, noise[:, u])
+                                        terminated[:, u], weight[:, u], scale, active, noise[:, u], horizon[:, u])
                               for u in range(cfg.updates_per_iter)]).mean(0).numpy()
         on = active.numpy()
         loss_sum[on] += losses[on]

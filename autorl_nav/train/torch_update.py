@@ -139,13 +139,14 @@ def _finite_per_agent(*tensors: torch.Tensor) -> torch.Tensor:
 @torch.no_grad()
 def update(pop: TorchPopulation, hp: TorchHparams, obs, actions, rewards, next_obs, terminated, weight,
            scale: torch.Tensor, active: torch.Tensor | None = None,
-           target_noise: torch.Tensor | None = None) -> torch.Tensor:
+           target_noise: torch.Tensor | None = None, horizon: torch.Tensor | None = None) -> torch.Tensor:
     """One DDPG step for every agent where active (K,) bool (default all), in place. Inputs (K, B, ...) as
     autorl_nav.train.replay.Batch, scale (obs_dim,), target_noise (K, B, 2) added to the target action
-    (ddpg.target_smoothing; default none). Returns (K, 3) (critic loss, actor loss, mean Q)."""
+    (ddpg.target_smoothing; default none), horizon (K, B) the n-step returns' steps (default one step). Returns
+    (K, 3) (critic loss, actor loss, mean Q)."""
     obs, next_obs = obs * scale, next_obs * scale
     norm = torch.clamp(weight.sum(1, keepdim=True), min=1.0)  # (K, 1)
-    gamma = hp.gamma[:, :, 0]
+    gamma = hp.gamma[:, :, 0] if horizon is None else hp.gamma[:, :, 0] ** horizon
     next_a = torch.tanh(_mlp(pop.target.actor, next_obs))
     if target_noise is not None:
         next_a = torch.clamp(next_a + target_noise, -1.0, 1.0)
