@@ -6,6 +6,7 @@ the median final and closest goal distance [m] and mean v [m/s] and |omega| [rad
 Usage (from the repository root):
   python bench/room_seeds.py 16 60000                                   # the test's recipe, 16 seeds
   python bench/room_seeds.py 16 60000 "dict(target_noise=0.0)"          # a make_hparams variant
+  python bench/room_seeds.py 16 60000 "dict(n_step=1)"                  # one-step returns
   python bench/room_seeds.py 16 200000 "dict()" 50000                   # evaluate every 50k steps
 """
 

@@ -132,7 +132,7 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     sharding = agent_sharding(cfg, k)  # as train() splits it
     hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
     world = spread(world, sharding, replicate=True)
-    st = _init(cfg, hp, world, keys)
+    st = _init(cfg.for_chunk(), hp, world, keys)  # the static argument train() gives it
     t = time.perf_counter()
     st, _ = run_chunk(cfg, hp, world, st)
     jax.block_until_ready(st)

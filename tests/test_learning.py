@@ -15,13 +15,14 @@ from tests.xla_level import default_level_env
 
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
-# The room's recipe: the package's default P2P reward, Adam 1e-3 and TD3's target smoothing, the best of six
-# variants measured on 16 seeds each (bench/room_seeds.py, bench/README.md: mean held-out success 0.65 after 60k
-# steps, against 0.20 for the older recipe of collision -10, progress +2 and a reward for turning).
+# The room's recipe: the package's default P2P reward, Adam 1e-3, TD3's target smoothing and 3-step returns
+# (bench/room_seeds.py, bench/README.md: 16 seeds, mean held-out success after 60k steps 0.95 with 3-step
+# returns, 0.65 without, 0.20 for the older recipe of collision -10, progress +2 and a reward for turning).
 ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, target_noise=0.2)
+N_STEP = 3  # 3-step returns: 16 seeds reached a mean of 0.95, 15 of them >= 0.9 (0.65 and 3 with one-step targets)
 
 
-def room_setup(steps: int = STEPS, eval_every: int = STEPS, **hparams):
+def room_setup(steps: int = STEPS, eval_every: int = STEPS, n_step: int = N_STEP, **hparams):
     """(world, cfg, hp) of the room's training: the 10 x 10 m room, its config, and one agent's Hparams of the
     room's recipe with make_hparams overrides (bench/room_seeds.py trains variants of it)."""
     from autorl_nav.env.world_cache import get_world
@@ -32,7 +33,7 @@ def room_setup(steps: int = STEPS, eval_every: int = STEPS, **hparams):
     world = get_world(empty_room(10.0, 10.0), WorldConfig(path_min_m=3.0, path_max_m=8.0, n_paths=8))
     cfg = make_train_config("p2p", n_envs=8, updates_per_iter=4, learning_starts=2_000, buffer_size=100_000,
                             total_steps=steps, eval_every=eval_every, eval_episodes=100, eval_max_steps=500,
-                            iters_per_chunk=250)
+                            iters_per_chunk=250, n_step=n_step)
     return world, cfg, make_hparams("p2p", max_steps=200, **{**ROOM, **hparams})
 
 
@@ -53,10 +54,10 @@ def room_training(seeds: int = SEEDS) -> dict:
 
 
 def test_ddpg_reaches_90_percent_success_in_an_empty_room():
-    """Measured after 60k steps: held-out success [0.03 0.22 0.98 0.05] on a 2-core AMD EPYC (2026-12-17). The
-    test asserts the best seed, and that none diverged. Which seed learns hangs on rounding: 16 seeds of this
-    recipe in one population gave a mean of 0.65 with 3 seeds >= 0.9 (bench/room_seeds.py), so a best of 4
-    seeds >= 0.9 is a likely draw, not a certain one (docs/rewards.md)."""
+    """Measured after 60k steps: held-out success [0.89 0.70 1.00 0.95] on a 2-core AMD EPYC (2026-12-18). The
+    test asserts that half of the seeds reach 0.9, that the mean reaches 0.8, and that none diverged. 16 seeds of
+    this recipe in one population gave a mean of 0.95, 15 of them >= 0.9 (bench/room_seeds.py; which seed learns
+    hangs on rounding, so the test's 4 seeds on one device draw anew from that spread: docs/rewards.md)."""
     done = subprocess.run([sys.executable, "-m", "tests.test_learning"], cwd=ROOT, capture_output=True, text=True,
                           timeout=1800, env=default_level_env())
     assert done.returncode == 0, done.stderr[-3000:]
@@ -64,7 +65,8 @@ def test_ddpg_reaches_90_percent_success_in_an_empty_room():
     success = np.asarray(got["success"])
     print("held-out success per seed:", np.round(success, 2))
     assert not any(got["failed"])
-    assert success.max() >= 0.9, f"best held-out success {success.max():.2f} after {STEPS} steps ({success})"
+    assert (success >= 0.9).sum() >= SEEDS // 2, f"held-out success after {STEPS} steps: {success}"
+    assert success.mean() >= 0.8, f"mean held-out success {success.mean():.2f} after {STEPS} steps ({success})"
     assert got["returns_finite"]
 
 

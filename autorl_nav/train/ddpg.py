@@ -88,8 +88,7 @@ def bootstrap_discount(cfg: TrainConfig, hp: Hparams, b: Batch) -> jax.Array:
 
 def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tuple[AgentState, jax.Array]:
     """One DDPG gradient step on a sampled batch (n-step returns when cfg.n_step > 1), with TD3's target-policy
-    smoothing when hp.target_noise > 0;
-    returns (state, (critic_loss, actor_loss, q_mean))."""
+    smoothing when hp.target_noise > 0; returns (state, (critic_loss, actor_loss, q_mean))."""
     scale = jnp.asarray(obs_scale(cfg.env))
     b = sample(st.replay, key, cfg.batch_size, cfg.env.history, cfg.n_step, hp.gamma)
     norm = jnp.maximum(b.weight.sum(), 1.0)
