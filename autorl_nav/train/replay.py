@@ -74,16 +74,15 @@ def sample(rb: Replay, key: jax.Array, batch: int, history: int, n_step: int = 1
     step = jax.random.randint(k_step, (batch,), lo, jnp.maximum(hi, lo + 1))
     slot = step % cap
     rewards, terminated, horizon = rb.rewards[env, slot], rb.terminated[env, slot], jnp.ones(batch, jnp.int32)
-    going = ~terminated & rb.valid[env, (step + 1) % cap]  # the episode goes on after this transition
-    discount = jnp.float32(1.0)
+    goes_on = lambda t: ~rb.terminated[env, t % cap] & rb.valid[env, (t + 1) % cap]  # episode continues after step t
+    going, discount = goes_on(step), jnp.float32(1.0)
     for j in range(1, n_step):  # static: n_step - 1 further transitions of the same episode, where stored
-        s = (step + j) % cap
         use = going & (step + j < hi)
         discount = discount * gamma
-        rewards = rewards + jnp.where(use, discount * rb.rewards[env, s], 0.0)
-        terminated = terminated | (use & rb.terminated[env, s])
+        rewards = rewards + jnp.where(use, discount * rb.rewards[env, (step + j) % cap], 0.0)
+        terminated = terminated | (use & rb.terminated[env, (step + j) % cap])
         horizon = horizon + use
-        going = use & ~rb.terminated[env, s] & rb.valid[env, (s + 1) % cap]
+        going = use & goes_on(step + j)
     return Batch(obs=_stack(rb, env, step, history), actions=rb.actions[env, slot], rewards=rewards,
                  next_obs=_stack(rb, env, step + horizon, history), terminated=terminated,
                  weight=(rb.valid[env, slot] & (step < hi)).astype(jnp.float32), horizon=horizon.astype(jnp.float32))
