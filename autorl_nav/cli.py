@@ -37,7 +37,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
-                            update_backend=args.backend, n_step=args.n_step, **parse_widths(args.widths))
+                            update_backend=args.backend, **({} if args.n_step is None else {"n_step": args.n_step}),
+                            **parse_widths(args.widths))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
@@ -214,7 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="actor / critic embedding / critic joint layer widths (default: the paper's for the task)")
     tr.add_argument("--backend", choices=("jax", "torch"), default="jax",
                     help="where the DDPG updates run: compiled JAX, or PyTorch (needs torch; see bench/README.md)")
-    tr.add_argument("--n-step", type=int, default=1, help="n-step returns, 1 to 20 (1: DDPG's one-step target)")
+    tr.add_argument("--n-step", type=int,
+                    help="n-step returns, 1 to 20 (default 3; 1: DDPG's one-step target, as in the paper)")
     tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")

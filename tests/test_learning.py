@@ -15,14 +15,14 @@ from tests.xla_level import default_level_env
 
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
-# The room's recipe: the package's default P2P reward, Adam 1e-3, TD3's target smoothing and 3-step returns
+# The room's recipe: the package's default P2P reward and 3-step returns, Adam 1e-3 and TD3's target smoothing
 # (bench/room_seeds.py, bench/README.md: 16 seeds, mean held-out success after 60k steps 0.95 with 3-step
-# returns, 0.65 without, 0.20 for the older recipe of collision -10, progress +2 and a reward for turning).
+# returns, 0.65 with one-step targets, 0.20 for the older recipe of collision -10, progress +2 and a reward for
+# turning).
 ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, target_noise=0.2)
-N_STEP = 3  # 3-step returns: 16 seeds reached a mean of 0.95, 15 of them >= 0.9 (0.65 and 3 with one-step targets)
 
 
-def room_setup(steps: int = STEPS, eval_every: int = STEPS, n_step: int = N_STEP, **hparams):
+def room_setup(steps: int = STEPS, eval_every: int = STEPS, n_step: int = 3, **hparams):
     """(world, cfg, hp) of the room's training: the 10 x 10 m room, its config, and one agent's Hparams of the
     room's recipe with make_hparams overrides (bench/room_seeds.py trains variants of it)."""
     from autorl_nav.env.world_cache import get_world

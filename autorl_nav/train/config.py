@@ -30,7 +30,7 @@ class TrainConfig:
     buffer_size: int = 200_000  # replay transitions per agent
     batch_size: int = 256
     updates_per_iter: int = 2  # gradient updates per iteration of n_envs env steps (UTD = this / n_envs)
-    n_step: int = 1  # 1 to 20 steps of reward summed before bootstrapping (1: the paper's one-step DDPG target)
+    n_step: int = 3  # 1 to 20 steps of reward summed before bootstrapping (1: the paper's one-step DDPG target)
     learning_starts: int = 5_000  # env steps per agent of uniform random actions before updates
     total_steps: int = 400_000  # env steps per agent
     iters_per_chunk: int = 250  # iterations per compiled chunk (progress, logs and checkpoints between chunks)
