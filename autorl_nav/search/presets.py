@@ -60,10 +60,11 @@ PRESETS = {
     "quick": SearchPreset("quick", phase1_trials=8, phase2_trials=4, generation=4, population=4, steps=40_000,
                           n_envs=8, buffer_size=40_000, eval_every=20_000, eval_episodes=100, eval_max_steps=500,
                           reeval_top=2, reeval_episodes=200),
-    # one workstation, a few hours: 6 generations of rewards, 3 of widths
+    # one workstation, a few hours: 6 generations of rewards, 3 of widths, successive halving (8 trials to 44k
+    # steps, the best 3 to 133k, the best 1 to 400k: 64 % fewer steps than training all 8 to 400k)
     "standard": SearchPreset("standard", phase1_trials=48, phase2_trials=24, generation=8, population=8,
                              steps=400_000, n_envs=8, buffer_size=200_000, eval_every=50_000, eval_episodes=200,
-                             eval_max_steps=500, reeval_top=4, reeval_episodes=500),
+                             eval_max_steps=500, reeval_top=4, reeval_episodes=500, halving=3),
     # the paper's budget, for a cluster: 1000 trials per phase, 100 at a time, 5M steps each
     "paper": SearchPreset("paper", phase1_trials=1000, phase2_trials=1000, generation=100, population=10,
                           steps=5_000_000, n_envs=8, buffer_size=1_000_000, eval_every=250_000, eval_episodes=200,
