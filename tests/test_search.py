@@ -56,6 +56,23 @@ def test_the_seeded_trials_are_the_hand_tuned_reward_and_the_default_widths(task
     assert len(PAPER[task]["reward"]) == len(reward_terms(task))
 
 
+def test_phase_1_cma_es_starts_near_its_best_trial_and_phase_2_wider(tmp_path):
+    """After the random first generation, CMA-ES asks rewards within a few SIGMA0[1] (0.05) of each range around the
+    best trial: with Optuna's default step (1/6 of each range) a quarter of a range away is common."""
+    search = Search(search_job.settings(str(tmp_path), "room.yaml", preset=get_preset("standard")), progress=False)
+    spread = {}
+    for phase in (1, 2):
+        study = optuna.create_study(direction="maximize")
+        study.enqueue_trial(seeded_point(search.spaces[phase]))
+        for t in search.ask_generation(study, phase, 0, 8):
+            study.tell(t, 1.0 if t.number == 0 else 0.0)  # only the seeded trial learned
+        best = study.trials[0].params
+        asked = search.ask_generation(study, phase, 1, 8)
+        spread[phase] = max(abs(t.params[p.name] - best[p.name]) / (p.high - p.low)
+                            for t in asked for p in search.spaces[phase] if not p.integer or phase == 2)
+    assert spread[1] < 0.25 < spread[2]
+
+
 def test_the_ranges_table_in_the_docs_matches_the_code():
     text = (ROOT / "docs" / "search.md").read_text()
     for task in ("p2p", "pf"):

@@ -55,6 +55,12 @@ class SearchSettings:
         return self.storage or default_url(self.out_dir)
 
 
+# CMA-ES's initial step as a fraction of each range (None: Optuna's 1/6). Phase 1 starts near its best trial: most
+# rewards in the ranges teach nothing (the first standard search's random rewards all scored 0, 7 of 8 by paying for
+# distance or a crash), so a wide first step lands where the objective is flat.
+SIGMA0 = {1: 0.05, 2: None}
+
+
 def _score(settings: SearchSettings, phase: int, outcome: dict) -> float:
     """The value a phase maximizes: the true objective in phase 1, the shaped return (or objective) in phase 2."""
     use_return = phase == 2 and settings.phase2_objective == "return"
@@ -63,14 +69,15 @@ def _score(settings: SearchSettings, phase: int, outcome: dict) -> float:
 
 def _sampler(settings: SearchSettings, phase: int, generation: int, study: optuna.Study) -> optuna.samplers.BaseSampler:
     """CMA-ES with margin (integers and widths); the first generation random (after the seeded trial); its
-    initial mean the best trial of that first generation. Seeded per generation, so a resume asks the same."""
+    initial mean the best trial of that first generation and its initial step SIGMA0[phase] of each range.
+    Seeded per generation, so a resume asks the same."""
     best = best_trial(study)
     x0 = best.params if best else None
     seed = settings.seed * 1_000 + phase * 100 + generation
     with warnings.catch_warnings():  # x0 is deprecated from Optuna 4.9 (removed in 6, above our pin), margin experimental
         warnings.simplefilter("ignore", FutureWarning)
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.CmaEsSampler(x0=x0, seed=seed, popsize=settings.preset.generation,
+        return optuna.samplers.CmaEsSampler(x0=x0, sigma0=SIGMA0[phase], seed=seed, popsize=settings.preset.generation,
                                             n_startup_trials=settings.preset.generation, with_margin=True,
                                             consider_pruned_trials=True,
                                             independent_sampler=optuna.samplers.RandomSampler(seed=seed),

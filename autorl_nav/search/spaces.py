@@ -56,13 +56,15 @@ class Param:
 
 
 # (low, high, doc) of each reward weight; the paper's terms are [step, goal_dist|dist, collision, turning, clearance,
-# goal], ours add `progress` (metres of progress along the task per step; docs/rewards.md).
+# goal], ours add `progress` (metres of progress along the task per step; docs/rewards.md). Each range keeps the
+# sign that rewards the task: a negative goal_dist, turning or clearance weight would pay for staying away from
+# the goal, for spinning or for hugging walls (in the first standard search, 5 of 8 random rewards learned that).
 _REWARD_RANGES = {
     "p2p": {"step": (-1.0, 0.0, "per step (time penalty when negative)"),
-            "goal_dist": (-1.0, 1.0, "times minus the goal distance [1/m]"),
+            "goal_dist": (0.0, 1.0, "times minus the goal distance [1/m]"),
             "collision": (-20.0, 0.0, "per step in contact"),
-            "turning": (-1.0, 1.0, "times minus |omega| [s/rad]"),
-            "clearance": (-1.0, 1.0, "times the closest obstacle distance [1/m]"),
+            "turning": (0.0, 1.0, "times minus |omega| [s/rad]"),
+            "clearance": (0.0, 1.0, "times the closest obstacle distance [1/m]"),
             "goal": (0.0, 30.0, "once, on reaching the goal"),
             "progress": (0.0, 10.0, "per metre of progress toward the goal [1/m]")},
     "pf": {"step": (-1.0, 0.0, "per step (time penalty when negative)"),
