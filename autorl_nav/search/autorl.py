@@ -56,8 +56,8 @@ class SearchSettings:
 
 
 # CMA-ES's initial step as a fraction of each range (None: Optuna's 1/6). Phase 1 starts near its best trial: most
-# rewards in the ranges teach nothing (the first standard search's random rewards all scored 0, 7 of 8 by paying for
-# distance or a crash), so a wide first step lands where the objective is flat.
+# rewards in the ranges teach nothing (in the first standard search the 15 rewards after the hand-tuned one all
+# scored 0, paying for distance or a crash), so a wide first step lands where the objective is flat.
 SIGMA0 = {1: 0.05, 2: None}
 
 

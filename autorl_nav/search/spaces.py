@@ -58,7 +58,7 @@ class Param:
 # (low, high, doc) of each reward weight; the paper's terms are [step, goal_dist|dist, collision, turning, clearance,
 # goal], ours add `progress` (metres of progress along the task per step; docs/rewards.md). Each range keeps the
 # sign that rewards the task: a negative goal_dist, turning or clearance weight would pay for staying away from
-# the goal, for spinning or for hugging walls (in the first standard search, 5 of 8 random rewards learned that).
+# the goal, for spinning or for hugging walls (in the first standard search 8 of 15 rewards paid for distance).
 _REWARD_RANGES = {
     "p2p": {"step": (-1.0, 0.0, "per step (time penalty when negative)"),
             "goal_dist": (0.0, 1.0, "times minus the goal distance [1/m]"),
