@@ -240,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--steps", type=int, help="override the preset's env steps per trial")
     se.add_argument("--halving", type=int, metavar="ETA",
                     help="successive halving: each generation trains all trials briefly, keeps the best 1/ETA, and "
-                         "so on up to the full budget (ETA >= 2; 1: off; default: the preset's, 3 for standard, off otherwise)")
+                         "so on up to the full budget (ETA >= 2; 1: off; default: the preset's, 3 for standard, "
+                         "off otherwise)")
     se.add_argument("--rungs", type=int, help="halving rungs below the full budget (default 2: steps/ETA^2, steps/ETA)")
     se.add_argument("--seed", type=int, default=0, help="seeds the samplers and every trial's training")
     se.add_argument("--backend", choices=("jax", "torch"), default="jax", help="DDPG update backend")

@@ -77,7 +77,8 @@ def _sampler(settings: SearchSettings, phase: int, generation: int, study: optun
     with warnings.catch_warnings():  # x0 is deprecated from Optuna 4.9 (removed in 6, above our pin), margin experimental
         warnings.simplefilter("ignore", FutureWarning)
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.CmaEsSampler(x0=x0, sigma0=SIGMA0[phase], seed=seed, popsize=settings.preset.generation,
+        return optuna.samplers.CmaEsSampler(x0=x0, sigma0=SIGMA0[phase], seed=seed,
+                                            popsize=settings.preset.generation,
                                             n_startup_trials=settings.preset.generation, with_margin=True,
                                             consider_pruned_trials=True,
                                             independent_sampler=optuna.samplers.RandomSampler(seed=seed),
