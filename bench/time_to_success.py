@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 
 from autorl_nav.env.config import eval_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
-from autorl_nav.train.config import make_hparams, make_train_config, parse_widths, stack_hparams  # noqa: E402
+from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, parse_widths, stack_hparams  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train, worlds  # noqa: E402
@@ -48,7 +48,7 @@ def widths_suffix(widths: dict | None) -> str:
 
 
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
-             widths: dict | None = None, target_noise: float = 0.0, n_step: int = 3) -> list[dict]:
+             widths: dict | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
@@ -66,7 +66,7 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
     suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths) + (
-        f"-smooth{target_noise:g}" if target_noise else "") + (f"-nstep{n_step}" if n_step != 3 else "")
+        f"-smooth{target_noise:g}" if target_noise else "") + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -166,7 +166,8 @@ def main() -> None:
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
     p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")
-    p.add_argument("--n-step", type=int, default=3, help="our n-step returns (the default 3; 1: DDPG's one-step target)")
+    p.add_argument("--n-step", type=int, default=TrainConfig.n_step,
+                   help="our n-step returns (default: TrainConfig's; 1: DDPG's one-step target)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
