@@ -77,10 +77,10 @@ def sample(rb: Replay, key: jax.Array, batch: int, history: int, n_step: int = 1
     goes_on = lambda t: ~rb.terminated[env, t % cap] & rb.valid[env, (t + 1) % cap]  # episode continues after step t
     going, discount = goes_on(step), jnp.float32(1.0)
     for j in range(1, n_step):  # static: n_step - 1 further transitions of the same episode, where stored
-        use = going & (step + j < hi)
+        use, s = going & (step + j < hi), (step + j) % cap
         discount = discount * gamma
-        rewards = rewards + jnp.where(use, discount * rb.rewards[env, (step + j) % cap], 0.0)
-        terminated = terminated | (use & rb.terminated[env, (step + j) % cap])
+        rewards = rewards + jnp.where(use, discount * rb.rewards[env, s], 0.0)
+        terminated = terminated | (use & rb.terminated[env, s])
         horizon = horizon + use
         going = use & goes_on(step + j)
     return Batch(obs=_stack(rb, env, step, history), actions=rb.actions[env, slot], rewards=rewards,
