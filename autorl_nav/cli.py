@@ -78,9 +78,11 @@ def _cmd_search(args: argparse.Namespace) -> int:
     finally:
         executor.close()
     w1, w2 = summary["phase1"], summary["phase2"]
+    judged = f"{w1['reeval_seeds']} training seed(s) x {w1['reeval_episodes']} fresh episodes"
+    hand = w1["seeded_reeval"]
     print(f"phase 1 winner: trial {w1['number']}, true objective {w1['reeval']['objective']:.3f} "
-          f"+- {w1['reeval']['objective_se']:.3f} on {w1['reeval_episodes']} fresh episodes "
-          f"(hand-tuned trial 0: {w1['seeded_reeval']['objective']:.3f})")
+          f"+- {w1['reeval']['objective_se']:.3f} over {judged} (hand-tuned trial 0: "
+          + (f"{hand['objective']:.3f})" if hand and hand["objective"] is not None else "pruned or failed)"))
     print(f"phase 2 winner: trial {w2['number']}, shaped return {w2['reeval']['shaped_return']:.2f}, "
           f"true objective {w2['reeval']['objective']:.3f} +- {w2['reeval']['objective_se']:.3f}")
     print(f"best policy: {summary['best_policy']}")

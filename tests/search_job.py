@@ -34,8 +34,9 @@ from autorl_nav.sim.procedural import empty_room  # noqa: E402
 TINY = get_preset("quick", phase1_trials=5, phase2_trials=2, generation=4, population=4, steps=1_200, n_envs=4,
                   buffer_size=2_400, eval_every=400, eval_episodes=8, eval_max_steps=100, reeval_top=1,
                   reeval_episodes=16)
-# the same with successive halving: every generation trains at 600 steps, keeps the best half, trains those to 1,200
-TINY_HALVING = dataclasses.replace(TINY, halving=2, rungs=1)
+# the same with successive halving: every generation trains at 600 steps, keeps the best half, trains those to 1,200;
+# each phase's winner is judged over 2 training seeds (its own and one retrained)
+TINY_HALVING = dataclasses.replace(TINY, halving=2, rungs=1, reeval_seeds=2)
 # narrow width ranges keep phase 2's compiles small
 RANGES = {f"{f}.{i}": (4, 24) for f, n in (("actor_widths", 3), ("critic_embed", 2), ("critic_joint", 2))
           for i in range(n)}

@@ -4,6 +4,8 @@ tests/search_job.py in an empty room, and every search that trains
 runs in a fresh `python -m tests.search_job` process: this process never trains or compiles one (in the full suite,
 a long-lived process that had compiled many JAX programs, with PyTorch loaded, crashed inside XLA)."""
 
+import concurrent.futures as cf
+import dataclasses
 import importlib.util
 import json
 import os
@@ -15,6 +17,7 @@ import urllib.request
 import uuid
 from pathlib import Path
 
+import jax
 import numpy as np
 import optuna
 import pytest
@@ -23,8 +26,9 @@ from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
 from autorl_nav.search.autorl import Search
 from autorl_nav.search.executors import LocalExecutor
 from autorl_nav.search.presets import get_preset, trial_setup
-from autorl_nav.search.spaces import SearchSpaceError, search_spaces, seeded_point
+from autorl_nav.search.spaces import SearchSpaceError, distributions, search_spaces, seeded_point
 from autorl_nav.search.storage import StorageError
+from autorl_nav.search.trials import trial_keys
 from autorl_nav.train.config import PAPER_WIDTHS, make_hparams
 from tests import search_job
 from tests.search_runs import ROOT, cli, job, search, trials
@@ -71,6 +75,69 @@ def test_phase_1_cma_es_starts_near_its_best_trial_and_phase_2_wider(tmp_path):
         spread[phase] = max(abs(t.params[p.name] - best[p.name]) / (p.high - p.low)
                             for t in asked for p in search.spaces[phase] if not p.integer or phase == 2)
     assert spread[1] < 0.25 < spread[2]
+
+
+class CannedExecutor:
+    """Trains and evaluates nothing: a population job gets a policy name per agent, a re-evaluation the objective
+    canned for that (number, replica)."""
+
+    def __init__(self, folder: Path, canned: dict):
+        self.folder, self.canned, self.trained = folder, canned, []
+
+    def submit(self, fn, job) -> cf.Future:
+        fut = cf.Future()
+        if fn.__name__ == "run_population":
+            self.trained += list(zip(job.numbers, job.replicas))
+            fut.set_result([{"number": n, "replica": r, "failed": False, "objective": -1.0,
+                             "policy": str(self.folder / f"policy_{n}_{r}.npz")}
+                            for n, r in zip(job.numbers, job.replicas)])
+        else:
+            n, r = map(int, Path(job.policy).stem.split("_")[1:])
+            v = self.canned[(n, r)]
+            fut.set_result({"number": n, "objective": v, "objective_se": 0.02, "success": v, "shaped_return": 10 * v})
+        return fut
+
+
+def test_a_winner_is_judged_over_fresh_training_seeds_so_a_lucky_seed_does_not_win(tmp_path):
+    """Trial 1's own training run was lucky (0.9), its retrained seeds are not (0.1): judged on one seed it wins,
+    on three seeds trial 2 (0.6, 0.5, 0.55) does. Every judged trial is retrained once per fresh seed, and a
+    phase judged again (a resume) trains nothing more."""
+    canned = {(0, 0): 0.3, (0, 1): 0.3, (0, 2): 0.3, (1, 0): 0.9, (1, 1): 0.1, (1, 2): 0.1,
+              (2, 0): 0.6, (2, 1): 0.5, (2, 2): 0.55}
+    winners = {}
+    for seeds in (1, 3):
+        folder = tmp_path / str(seeds)
+        folder.mkdir()
+        preset = dataclasses.replace(search_job.TINY, reeval_top=2, reeval_seeds=seeds)
+        search = Search(search_job.settings(str(folder), "room.yaml", preset=preset), progress=False)
+        search.executor = CannedExecutor(folder, canned)
+        study = optuna.create_study(direction="maximize")
+        for n in range(3):
+            study.enqueue_trial(seeded_point(search.spaces[1]))
+            t = study.ask(fixed_distributions=distributions(search.spaces[1]))
+            for suffix in (".npz", ".json"):
+                (folder / f"policy_{n}_0{suffix}").write_text("a policy")
+            for k, v in {"policy": str(folder / f"policy_{n}_0.npz"), "objective": canned[(n, 0)],
+                         "shaped_return": 10 * canned[(n, 0)]}.items():
+                t.set_user_attr(k, v)
+            study.tell(t, canned[(n, 0)])
+        winners[seeds] = search.name_winner(study, 1, None)
+        assert sorted(search.executor.trained) == [(n, r) for n in range(3) for r in range(1, seeds)]
+        search.name_winner(study, 1, None)
+        assert len(search.executor.trained) == 3 * (seeds - 1)
+    assert winners[1]["number"] == 1 and winners[1]["reeval"]["objective"] == pytest.approx(0.9)
+    assert winners[3]["number"] == 2 and winners[3]["reeval_seeds"] == 3
+    judged = winners[3]["reeval"]
+    assert judged["seed_objectives"] == [0.6, 0.5, 0.55] and judged["objective"] == pytest.approx(0.55)
+    assert judged["objective_se"] == pytest.approx(np.std([0.6, 0.5, 0.55], ddof=1) / np.sqrt(3))
+    assert winners[3]["seeded_reeval"]["objective"] == pytest.approx(0.3)
+
+
+def test_a_retrained_seed_gets_a_fresh_key_and_seed_0_is_the_trials_own():
+    own = jax.random.key_data(trial_keys(0, 1, (3, 5)))
+    mixed = jax.random.key_data(trial_keys(0, 1, (3, 3, 5, 5), (0, 1, 2, 0)))
+    assert (mixed[0] == own[0]).all() and (mixed[3] == own[1]).all()
+    assert len({tuple(np.asarray(k)) for k in mixed}) == 4
 
 
 def test_the_ranges_table_in_the_docs_matches_the_code():

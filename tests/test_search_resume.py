@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import optuna
 import pytest
 
@@ -77,3 +78,31 @@ def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(refere
     assert search_job.TINY_HALVING.rung_steps == (600, 1200)
     assert summary["env_steps_trained"] == (4 * 600 + 2 * 1200) + (600 + 1200) + (2 * 600 + 1200)
     assert summary["env_steps_without_halving"] == 7 * 1200
+
+
+def test_the_winners_are_judged_over_their_own_and_a_retrained_training_seed(halving_reference):
+    """TINY_HALVING judges over 2 training seeds: each judged trial is trained once more with a fresh key, to the
+    full budget, and its mean over both seeds' re-evaluations names the winner."""
+    from autorl_nav.policies.saved import load_policy
+
+    out, summary = halving_reference
+    url = f"sqlite:///{out / 'study.db'}"
+    fresh = 0
+    for phase in (1, 2):
+        study = optuna.load_study(study_name=f"autorl-phase{phase}", storage=url)
+        runs, judged = study.user_attrs["reeval_runs"], study.user_attrs["reeval"]
+        winner = summary[f"phase{phase}"]
+        assert winner["reeval_seeds"] == 2 and winner["reeval"] == judged[str(winner["number"])]
+        for n, j in judged.items():
+            own, retrained = runs[f"{n}/0"], runs[f"{n}/1"]
+            assert j["seed_objectives"] == [own["objective"], retrained["objective"]]
+            assert j["objective"] == pytest.approx((own["objective"] + retrained["objective"]) / 2)
+            assert own["policy"] == study.trials[int(n)].user_attrs["policy"] != retrained["policy"]
+            a, b = load_policy(own["policy"]).layers, load_policy(retrained["policy"]).layers
+            assert len(a) == len(b) and not all(np.array_equal(wa, wb) for (wa, _), (wb, _) in zip(a, b))
+            assert "judging_" in retrained["policy"] and own["episodes"] == retrained["episodes"]
+        best = max(judged, key=lambda n: (judged[n]["objective"] if phase == 1 else judged[n]["shaped_return"]))
+        assert judged[best] == winner["reeval"]
+        fresh += len(judged)
+    assert summary["env_steps_judging"] == fresh * search_job.TINY_HALVING.steps
+    assert not list((out / "trials").rglob("checkpoint.*"))

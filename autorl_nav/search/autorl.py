@@ -20,8 +20,9 @@ from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_t
 from autorl_nav.search.report import best_trial, copy_policy, export_best, replace_text, write_outputs
 from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc
 from autorl_nav.search.storage import default_url, masked, open_storage, open_study
-from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, run_population, run_reeval,
-                                      steps_done)
+from autorl_nav.search.judging import judged, members_tag, missing_seeds, run_key, split_evenly
+from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, failed_outcomes, run_population,
+                                      run_reeval, steps_done)
 from autorl_nav.train.config import stack_hparams
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -59,6 +60,7 @@ class SearchSettings:
 # rewards in the ranges teach nothing (in the first standard search the 15 rewards after the hand-tuned one all
 # scored 0, paying for distance or a crash), so a wide first step lands where the objective is flat.
 SIGMA0 = {1: 0.05, 2: None}
+JUDGING = ("reeval_top", "reeval_episodes", "reeval_seeds")  # preset fields that only decide how a winner is named
 
 
 def _score(settings: SearchSettings, phase: int, outcome: dict) -> float:
@@ -100,9 +102,11 @@ class Search:
 
     # --- identity and trial setups --------------------------------------------------------------
     def identity(self, phase: int, reward: dict | None) -> dict:
-        """What a study was made for; a resumed study must match it exactly."""
+        """What a study's trials were made from; a resumed study must match it exactly. How its winner is judged
+        (JUDGING) is left out: a finished phase can be judged again with more seeds or episodes."""
         s = self.s
-        return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": asdict(s.preset), "seed": s.seed,
+        preset = {k: v for k, v in asdict(s.preset).items() if k not in JUDGING}
+        return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": preset, "seed": s.seed,
                                       "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
                                       "phase2_objective": s.phase2_objective, "backend": s.backend}))
 
@@ -122,11 +126,13 @@ class Search:
         return trials
 
     def job(self, phase: int, members: list[tuple[int, dict]], run_dir: Path, reward: dict | None,
-            rung: int) -> PopulationJob:
-        """One population job of trials (number, params) that share a static shape, trained to the rung's steps."""
+            rung: int, replicas: tuple[int, ...] = ()) -> PopulationJob:
+        """One population job of trials (number, params) that share a static shape, trained to the rung's steps
+        (with the training seeds `replicas`; (): each trial's own)."""
         setups = [self.setup(phase, params, reward, self.s.preset.rung_steps[rung]) for _, params in members]
         hp = hparams_to_numpy(stack_hparams([hp for _, hp in setups]))
-        return PopulationJob(setups[0][0], hp, tuple(n for n, _ in members), self.s.seed, phase, str(run_dir))
+        return PopulationJob(setups[0][0], hp, tuple(n for n, _ in members), self.s.seed, phase, str(run_dir),
+                             replicas=replicas)
 
     def plan(self, phase: int, generation: int, trials: list[optuna.Trial], reward: dict | None,
              rung: int) -> list[PopulationJob]:
@@ -159,8 +165,8 @@ class Search:
         return jobs
 
     def run_jobs(self, study: optuna.Study, phase: int, label: str, jobs: list[PopulationJob], steps: int,
-                 tell: list[optuna.Trial], n_total: int) -> dict[int, dict]:
-        """Train the populations; tell each trial of `tell` as its population finishes; {number: outcome}."""
+                 tell: list[optuna.Trial], n_total: int) -> list[dict]:
+        """Train the populations; tell each trial of `tell` as its population finishes; every agent's outcome."""
         by_number = {t.number: t for t in tell}
         if getattr(self.executor, "in_process", False):  # jobs run inside submit: their own bars show progress
             jobs = [replace(job, progress=self.progress) for job in jobs]
@@ -168,7 +174,7 @@ class Search:
         total = sum(len(j.numbers) for j in jobs) * steps
         done_before = len(study.get_trials(deepcopy=False, states=FINISHED))
         bar = tqdm(total=total, unit="step", unit_scale=True, disable=not self.progress, smoothing=0.05, desc=label)
-        pending, told, outcomes = set(futures), 0, {}
+        pending, told, outcomes = set(futures), 0, []
         while pending:
             finished, pending = cf.wait(pending, timeout=2.0)
             for fut in finished:
@@ -176,10 +182,9 @@ class Search:
                 try:
                     result = fut.result()
                 except Exception as err:  # noqa: BLE001 - a lost worker fails its trials, not the search
-                    result = [{"number": n, "failed": True, "error": f"{type(err).__name__}: {err}"}
-                              for n in job.numbers]
+                    result = failed_outcomes(job, f"{type(err).__name__}: {err}")
+                outcomes += result
                 for o in result:
-                    outcomes[o["number"]] = o
                     if o["number"] in by_number:
                         self.tell(study, phase, by_number[o["number"]], o)
                         told += 1
@@ -205,7 +210,7 @@ class Search:
             outcomes = self.run_jobs(study, phase, label, jobs, rungs[rung], alive if last else [], n_total)
             if last:
                 return
-            alive = self.prune(study, phase, alive, outcomes, rungs[rung])
+            alive = self.prune(study, phase, alive, {o["number"]: o for o in outcomes}, rungs[rung])
             for job in jobs:
                 drop_checkpoint(job.run_dir)
             rung += 1
@@ -279,35 +284,66 @@ class Search:
         return self.name_winner(study, phase, reward)
 
     def name_winner(self, study: optuna.Study, phase: int, reward: dict | None) -> dict:
-        """Re-evaluate the top trials (and the seeded trial 0) on fresh episodes; the best re-evaluated score wins."""
+        """Judge the top trials (and the seeded trial 0): each trained with preset.reeval_seeds training seeds (its
+        own and fresh ones) and every seed's policy re-evaluated on fresh episodes; the best mean score wins, a
+        trial with a diverged seed only after every trial without one."""
         done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         if not done:
             raise RuntimeError(f"phase {phase}: every trial failed; see {self.out / 'trials.csv'}")
-        stored = study.user_attrs.get("reeval", {})
+        seeds, episodes = self.s.preset.reeval_seeds, self.s.preset.reeval_episodes
         top = sorted(done, key=lambda t: t.value, reverse=True)[:self.s.preset.reeval_top]
         chosen = {t.number: t for t in top + [t for t in done if t.number == 0]}
-        todo = [n for n in chosen if str(n) not in stored]
-        futures = []
-        for n in todo:
-            t = chosen[n]
-            cfg, hp = self.setup(phase, t.params, reward)
-            job = ReevalJob(replace(cfg, eval_episodes=self.s.preset.reeval_episodes),
-                            {k: np.asarray(v) for k, v in hp.env._asdict().items()}, t.user_attrs["policy"], n)
-            futures.append(self.executor.submit(run_reeval, job))
-        for fut in futures:
-            r = fut.result()
-            stored[str(r["number"])] = r
-        study.set_user_attr("reeval", stored)
-        score = lambda n: _score(self.s, phase, stored[str(n)])
-        winner = max(chosen, key=lambda n: (score(n), -n))
+        runs = study.user_attrs.get("reeval_runs", {})  # run_key(number, replica) -> {policy, re-evaluation}
+        for n, t in chosen.items():
+            runs.setdefault(run_key(n, 0), {"policy": t.user_attrs["policy"]})
+        jobs = self.seed_jobs(phase, chosen, reward, missing_seeds(runs, chosen, seeds))
+        if jobs:
+            label = f"phase {phase} judging {len(chosen)} trials x {seeds} seeds"
+            n_finished = len(study.get_trials(deepcopy=False, states=FINISHED))
+            for o in self.run_jobs(study, phase, label, jobs, self.s.preset.steps, [], n_finished):
+                keep = ("failed", "error") if o.get("failed") else ("policy", "objective")
+                runs[run_key(o["number"], o["replica"])] = {k: o[k] for k in keep}  # objective: its training's
+        futures = {}
+        for n, t in chosen.items():
+            for key in [run_key(n, r) for r in range(seeds)]:
+                if runs[key].get("failed") or runs[key].get("episodes") == episodes:
+                    continue  # diverged, or re-evaluated already
+                cfg, hp = self.setup(phase, t.params, reward)
+                job = ReevalJob(replace(cfg, eval_episodes=episodes),
+                                {k: np.asarray(v) for k, v in hp.env._asdict().items()}, runs[key]["policy"], n)
+                futures[key] = self.executor.submit(run_reeval, job)
+        for key, fut in futures.items():
+            runs[key].update({**fut.result(), "episodes": episodes})
+        study.set_user_attr("reeval_runs", runs)
+        for job in jobs:
+            drop_checkpoint(job.run_dir)
+        summaries = {str(n): judged(runs, n, seeds) for n in chosen}
+        study.set_user_attr("reeval", summaries)
+
+        rank = lambda n: (summaries[str(n)]["failed_seeds"] == 0, _score(self.s, phase, summaries[str(n)]), -n)
+        winner = max(chosen, key=rank)
         t = chosen[winner]
         result = {"phase": phase, "number": winner, "params": t.params, "policy": t.user_attrs["policy"],
                   "objective": t.user_attrs["objective"], "shaped_return": t.user_attrs["shaped_return"],
-                  "reeval": stored[str(winner)], "seeded_reeval": stored.get("0"),
-                  "reeval_episodes": self.s.preset.reeval_episodes}
+                  "reeval": summaries[str(winner)], "seeded_reeval": summaries.get("0"),
+                  "reeval_episodes": episodes, "reeval_seeds": seeds}
         study.set_user_attr("winner", result)
         copy_policy(t.user_attrs["policy"], self.out / "best" / f"phase{phase}_policy")
         return result
+
+    def seed_jobs(self, phase: int, chosen: dict, reward: dict | None, pairs: list[tuple[int, int]]) -> list:
+        """Populations that train the (number, replica) pairs to the full budget: grouped by static shape, split
+        evenly into at most preset.population agents each, in a directory named after their members."""
+        groups: dict = {}
+        for n, r in pairs:
+            groups.setdefault(self.setup(phase, chosen[n].params, reward)[0], []).append((n, r))
+        jobs = []
+        for members in groups.values():
+            for part in split_evenly(members, self.s.preset.population):
+                run_dir = self.out / "trials" / f"phase{phase}" / f"judging_{members_tag(part)}"
+                jobs.append(self.job(phase, [(n, chosen[n].params) for n, _ in part], run_dir, reward,
+                                     len(self.s.preset.rung_steps) - 1, tuple(r for _, r in part)))
+        return jobs
 
     def steps_trained(self, phase: int) -> int:
         """Env steps the phase's finished trials trained, every rung they reached counted."""
@@ -315,6 +351,12 @@ class Search:
         rungs = self.s.preset.rung_steps
         return sum(sum(rungs[:int(t.user_attrs.get("rung", 0)) + 1])
                    for t in study.get_trials(deepcopy=False, states=FINISHED))
+
+    def steps_judging(self, phase: int) -> int:
+        """Env steps the phase spent retraining its top trials with fresh seeds (name_winner)."""
+        study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
+        fresh = [k for k in study.user_attrs.get("reeval_runs", {}) if not k.endswith("/0")]
+        return len(fresh) * self.s.preset.steps
 
     def run(self, executor) -> dict:
         """Both phases with jobs on `executor`; returns and writes summary.json."""
@@ -330,6 +372,7 @@ class Search:
                    "env_steps_trained": sum(trained.values()),
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,
+                   "env_steps_judging": sum(self.steps_judging(p) for p in (1, 2)),
                    "storage": masked(self.s.storage_url), "wall_s": round(time.perf_counter() - self.t0, 1),
                    "phase1": w1, "phase2": w2, "best_policy": str(self.out / "best_policy.npz"),
                    "trials_table": str(self.out / "trials.csv"),

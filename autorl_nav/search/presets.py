@@ -34,11 +34,13 @@ class SearchPreset:
     reeval_episodes: int  # episodes of that re-evaluation, from seeds no evaluation used
     halving: int = 1  # successive halving: eta >= 2 keeps the best 1/eta of a generation at each rung (1: off)
     rungs: int = 2  # rungs below the full budget when halving (trained for steps / eta**rungs, ..., steps / eta)
+    reeval_seeds: int = 1  # training seeds a re-evaluated trial is judged over: its own and reeval_seeds - 1 fresh
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
         for name in ("phase1_trials", "phase2_trials", "generation", "population", "steps", "n_envs", "buffer_size",
-                     "eval_every", "eval_episodes", "eval_max_steps", "reeval_top", "reeval_episodes"):
+                     "eval_every", "eval_episodes", "eval_max_steps", "reeval_top", "reeval_episodes",
+                     "reeval_seeds"):
             if getattr(self, name) < 1:
                 raise ValueError(f"SearchPreset.{name} must be >= 1, got {getattr(self, name)!r}")
         if self.halving < 1 or self.rungs < 1:
@@ -56,19 +58,22 @@ class SearchPreset:
 
 
 PRESETS = {
-    # 2 cores, at most 15 minutes: 2 generations of rewards, 1 of widths (bench/autorl_quick.py measures it)
+    # 2 cores, at most 15 minutes: 2 generations of rewards, 1 of widths (bench/autorl_quick.py measures it); the
+    # winners are judged on their own training seed only (retraining the top trials would take minutes more)
     "quick": SearchPreset("quick", phase1_trials=8, phase2_trials=4, generation=4, population=4, steps=40_000,
                           n_envs=8, buffer_size=40_000, eval_every=20_000, eval_episodes=100, eval_max_steps=500,
                           reeval_top=2, reeval_episodes=200),
     # one workstation, a few hours: 6 generations of rewards, 3 of widths, successive halving (8 trials to 44k
-    # steps, the best 3 to 133k, the best 1 to 400k: 64 % fewer steps than training all 8 to 400k)
+    # steps, the best 3 to 133k, the best 1 to 400k: 64 % fewer steps than training all 8 to 400k); the top 4
+    # trials and trial 0 are judged over 3 training seeds (one seed moves a trial's success by 0.1 or more)
     "standard": SearchPreset("standard", phase1_trials=48, phase2_trials=24, generation=8, population=8,
                              steps=400_000, n_envs=8, buffer_size=200_000, eval_every=50_000, eval_episodes=200,
-                             eval_max_steps=500, reeval_top=4, reeval_episodes=500, halving=3),
+                             eval_max_steps=500, reeval_top=4, reeval_episodes=500, halving=3,
+                             reeval_seeds=3),
     # the paper's budget, for a cluster: 1000 trials per phase, 100 at a time, 5M steps each
     "paper": SearchPreset("paper", phase1_trials=1000, phase2_trials=1000, generation=100, population=10,
                           steps=5_000_000, n_envs=8, buffer_size=1_000_000, eval_every=250_000, eval_episodes=200,
-                          eval_max_steps=500, reeval_top=10, reeval_episodes=1000),
+                          eval_max_steps=500, reeval_top=10, reeval_episodes=1000, reeval_seeds=3),
 }
 
 

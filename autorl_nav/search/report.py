@@ -17,7 +17,7 @@ from optuna.trial import TrialState
 from autorl_nav.policies.saved import replace_file
 
 COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "objective_se", "success", "collision",
-           "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "seeded", "wall_s",
+           "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "reeval_seeds", "seeded", "wall_s",
            "policy", "error")
 
 
@@ -66,6 +66,7 @@ def trial_rows(study: optuna.Study, phase: int) -> list[dict]:
         row = {"phase": phase, "number": t.number, "generation": a.get("generation"), "state": t.state.name,
                "value": t.value, "seeded": a.get("seeded", ""), "reeval_objective": r.get("objective"),
                "reeval_objective_se": r.get("objective_se"), "reeval_shaped_return": r.get("shaped_return"),
+               "reeval_seeds": r.get("seeds"),
                "error": (a.get("error") or "").splitlines()[0] if a.get("error") else ""}
         row.update({k: a.get(k) for k in ("objective", "objective_se", "success", "collision", "shaped_return",
                                           "wall_s", "policy")})

@@ -26,6 +26,8 @@ class PopulationJob:
     phase: int
     run_dir: str
     progress: bool = False
+    replicas: tuple[int, ...] = ()  # (K,) training seed of each agent (0: the trial's own; r > 0: a retrained
+    # copy judged beside it, key fold_in(trial key, r)); () for all 0
 
 
 @dataclass(frozen=True)
@@ -38,17 +40,28 @@ class ReevalJob:
     number: int
 
 
-def trial_keys(seed: int, phase: int, numbers: tuple[int, ...]):
-    """(K,) JAX keys, one per trial, independent of how trials are grouped into populations."""
+def trial_keys(seed: int, phase: int, numbers: tuple[int, ...], replicas: tuple[int, ...] = ()):
+    """(K,) JAX keys, one per agent, independent of how trials are grouped into populations: replica 0 is the
+    trial's own key, replica r > 0 the trial's key folded with r."""
     import jax
 
     root = jax.random.fold_in(jax.random.key(seed), phase)
-    return jax.vmap(lambda n: jax.random.fold_in(root, n))(np.asarray(numbers, np.uint32))
+    keys = jax.vmap(lambda n: jax.random.fold_in(root, n))(np.asarray(numbers, np.uint32))
+    if not any(replicas):
+        return keys
+    folded = jax.vmap(jax.random.fold_in)(keys, np.asarray(replicas, np.uint32))
+    own = np.asarray(replicas) == 0
+    return jax.random.wrap_key_data(np.where(own[:, None], jax.random.key_data(keys), jax.random.key_data(folded)))
 
 
-def _failed(numbers, error: str) -> list[dict]:
-    """Outcomes of trials that could not be trained."""
-    return [{"number": n, "failed": True, "error": error} for n in numbers]
+def replicas_of(job: PopulationJob) -> tuple[int, ...]:
+    """(K,) training seed of each agent of the job."""
+    return job.replicas or (0,) * len(job.numbers)
+
+
+def failed_outcomes(job: PopulationJob, error: str) -> list[dict]:
+    """Outcomes of a job's agents that could not be trained."""
+    return [{"number": n, "replica": r, "failed": True, "error": error} for n, r in zip(job.numbers, replicas_of(job))]
 
 
 def run_population(job: PopulationJob) -> list[dict]:
@@ -57,15 +70,17 @@ def run_population(job: PopulationJob) -> list[dict]:
     try:
         from autorl_nav.train.loop import train
 
-        res = train(job.cfg, job.hparams, trial_keys(job.seed, job.phase, job.numbers), out_dir=job.run_dir,
-                    resume=True, progress=job.progress, split=False)  # one device: the same bits on every executor
+        keys = trial_keys(job.seed, job.phase, job.numbers, job.replicas)
+        res = train(job.cfg, job.hparams, keys, out_dir=job.run_dir, resume=True, progress=job.progress,
+                    split=False)  # one device: the same bits on every executor
     except Exception as err:  # noqa: BLE001 - a crashed population is recorded, the search goes on
-        return _failed(job.numbers, f"{type(err).__name__}: {err}\n{traceback.format_exc(limit=3)}")
+        return failed_outcomes(job, f"{type(err).__name__}: {err}\n{traceback.format_exc(limit=3)}")
     curves = {k: np.asarray(v) for k, v in res.curves.items()}
     out = []
-    for i, n in enumerate(job.numbers):
+    for i, (n, replica) in enumerate(zip(job.numbers, replicas_of(job))):
         last = {k: float(v[-1, i]) for k, v in curves.items()}
-        out.append({"number": n, "failed": bool(res.failed[i]) or not np.isfinite(last["objective"]),
+        failed = bool(res.failed[i]) or not np.isfinite(last["objective"])
+        out.append({"number": n, "replica": replica, "failed": failed,
                     "error": "diverged (NaN or inf in losses or parameters)" if res.failed[i] else None,
                     **last, "eval_steps": res.eval_steps.tolist(),
                     "curve": {k: v[:, i].tolist() for k, v in curves.items()},
