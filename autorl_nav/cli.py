@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -49,6 +50,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _stop_on_sigterm(signum, frame) -> None:
+    """SIGTERM to a search: exit with 143 through the normal unwinding, so that its workers are stopped too."""
+    print("autorl-nav: SIGTERM: stopping the search and its workers; --resume continues it", file=sys.stderr)
+    raise SystemExit(128 + signal.SIGTERM)
+
+
 def _cmd_search(args: argparse.Namespace) -> int:
     """Run (or resume) the two-phase AutoRL search and print where its results are."""
     import time
@@ -63,7 +70,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
-    overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs") if getattr(args, k) is not None}
+    overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs", "reeval_seeds")
+                 if getattr(args, k) is not None}
     if args.trials is not None:
         overrides.update(phase1_trials=args.trials, phase2_trials=args.trials)
     settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, **overrides),
@@ -73,10 +81,13 @@ def _cmd_search(args: argparse.Namespace) -> int:
     get_world(args.map)  # a missing or malformed map fails here, before any training
     search = Search(settings)  # checks the ranges and the storage, before any training
     executor = make_executor(args.executor, args.workers, args.address)
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)
     try:
         summary = search.run(executor)
-    finally:
-        executor.close()
+    except BaseException:  # SIGTERM, Ctrl-C or an error: no worker trains on after this process
+        executor.close(cancel=True)
+        raise
+    executor.close()
     w1, w2 = summary["phase1"], summary["phase2"]
     judged = f"{w1['reeval_seeds']} training seed(s) x {w1['reeval_episodes']} fresh episodes"
     hand = w1["seeded_reeval"]
@@ -245,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "so on up to the full budget (ETA >= 2; 1: off; default: the preset's, 3 for standard, "
                          "off otherwise)")
     se.add_argument("--rungs", type=int, help="halving rungs below the full budget (default 2: steps/ETA^2, steps/ETA)")
+    se.add_argument("--reeval-seeds", type=int, metavar="N",
+                    help="training seeds each phase's top trials are judged over before a winner is named (their "
+                         "own and N-1 retrained; default: the preset's, 3 for standard and paper, 1 for quick)")
     se.add_argument("--seed", type=int, default=0, help="seeds the samplers and every trial's training")
     se.add_argument("--backend", choices=("jax", "torch"), default="jax", help="DDPG update backend")
     se.add_argument("--out", help="search directory (default runs/search_<task>_<map>_<time>)")
@@ -299,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: parse, run, and turn known input errors into a message and exit code 2."""
     args = build_parser().parse_args(argv)
     for name in ("episodes", "seeds", "steps", "n_envs", "eval_episodes", "workers", "trials", "generation", "halving",
-                 "rungs", "transitions", "test", "epochs"):
+                 "rungs", "reeval_seeds", "transitions", "test", "epochs"):
         if getattr(args, name, None) is not None and getattr(args, name) < 1:
             print(f"autorl-nav: error: --{name.replace('_', '-')} must be >= 1", file=sys.stderr)
             return 2

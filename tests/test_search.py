@@ -194,6 +194,7 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
     (["--storage", "redis://localhost/0"], "unknown scheme"),
     (["--storage", "sqlite:////no/such/folder/study.db"], "does not exist"),
     (["--workers", "0"], "--workers must be >= 1"),
+    (["--reeval-seeds", "0"], "--reeval-seeds must be >= 1"),
 ])
 def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, args, words):
     out = tmp_path / "search"

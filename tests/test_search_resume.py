@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import optuna
@@ -106,3 +107,47 @@ def test_the_winners_are_judged_over_their_own_and_a_retrained_training_seed(hal
         fresh += len(judged)
     assert summary["env_steps_judging"] == fresh * search_job.TINY_HALVING.steps
     assert not list((out / "trials").rglob("checkpoint.*"))
+
+
+def _pool_workers(parent: int) -> list[int]:
+    """PIDs of the multiprocessing workers (spawned) whose parent is `parent`."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):  # the process ended meanwhile
+            continue
+        if ppid == parent and b"spawn_main" in cmdline:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def test_sigterm_stops_a_search_and_its_worker_processes(tmp_path):
+    """SIGTERM to `autorl-nav search --workers 2` while a worker trains: the search exits with 143 and says how to
+    resume, and no worker trains on (before, the workers outlived it and kept writing to its run directories)."""
+    room = search_job.room_yaml(str(tmp_path))
+    cmd = [sys.executable, "-m", "autorl_nav.cli", "search", "--map", room, "--trials", "4", "--generation", "4",
+           "--steps", "3000", "--workers", "2", "--out", str(tmp_path / "s")]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 300
+    while not list((tmp_path / "s" / "trials").glob("phase1/*/train.csv")) and proc.poll() is None \
+            and time.time() < deadline:
+        time.sleep(0.2)
+    workers = _pool_workers(proc.pid)
+    assert proc.poll() is None and workers, proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert "--resume continues it" in proc.stderr.read().decode()
+    deadline = time.time() + 10
+    while any(map(_alive, workers)) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not any(map(_alive, workers))

@@ -40,10 +40,15 @@ class LocalExecutor:
             fut.set_exception(err)
         return fut
 
-    def close(self) -> None:
-        """Wait for running jobs and release the workers."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+    def close(self, cancel: bool = False) -> None:
+        """Wait for running jobs and release the workers; with cancel, stop the workers now (a resumed search
+        trains their jobs again from the last checkpoints)."""
+        if self._pool is None:
+            return
+        if cancel:  # ProcessPoolExecutor stops its workers itself only from Python 3.14 (terminate_workers)
+            for proc in list((getattr(self._pool, "_processes", None) or {}).values()):
+                proc.terminate()
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 class RayExecutor:
@@ -64,16 +69,20 @@ class RayExecutor:
             except (ConnectionError, RuntimeError, ValueError) as err:
                 raise ValueError(f"--address {address!r}: cannot connect to a Ray cluster: {err}") from None
         self._cpus = cpus_per_job
-        self._remote = {}
+        self._remote, self._refs = {}, []
 
     def submit(self, fn: Callable, job) -> cf.Future:
         """Run fn(job) as a Ray task; the Future resolves to its return value."""
         if fn not in self._remote:
             self._remote[fn] = self._ray.remote(num_cpus=self._cpus)(fn)
-        return self._remote[fn].remote(job).future()
+        self._refs.append(self._remote[fn].remote(job))
+        return self._refs[-1].future()
 
-    def close(self) -> None:
-        """Leave the cluster running; disconnect this driver."""
+    def close(self, cancel: bool = False) -> None:
+        """Leave the cluster running; disconnect this driver (with cancel, after stopping its tasks)."""
+        if cancel:
+            for ref in self._refs:
+                self._ray.cancel(ref, force=True)
         self._ray.shutdown()
 
 
