@@ -38,8 +38,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
-                            update_backend=args.backend, **({} if args.n_step is None else {"n_step": args.n_step}),
-                            **parse_widths(args.widths))
+                            update_backend=args.backend, bias_init=args.bias_init,
+                            **({} if args.n_step is None else {"n_step": args.n_step}), **parse_widths(args.widths))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
@@ -89,7 +89,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
         raise
     executor.close()
     w1, w2 = summary["phase1"], summary["phase2"]
-    judged = f"{w1['reeval_seeds']} training seed(s) x {w1['reeval_episodes']} fresh episodes"
+    n = w1["reeval_seeds"]
+    judged = f"{n} training seed{'s' if n > 1 else ''} x {w1['reeval_episodes']} fresh episodes"
     hand = w1["seeded_reeval"]
     print(f"phase 1 winner: trial {w1['number']}, true objective {w1['reeval']['objective']:.3f} "
           f"+- {w1['reeval']['objective_se']:.3f} over {judged} (hand-tuned trial 0: "
@@ -230,6 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="where the DDPG updates run: compiled JAX, or PyTorch (needs torch; see bench/README.md)")
     tr.add_argument("--n-step", type=int,
                     help="n-step returns, 1 to 20 (default 3; 1: DDPG's one-step target, as in the paper)")
+    tr.add_argument("--bias-init", choices=("fan_in", "zero"), default="fan_in",
+                    help="hidden-layer biases at init: uniform +-1/sqrt(fan-in) (DDPG paper; default) or 0 (TF-Agents)")
     tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")

@@ -188,3 +188,31 @@ def test_a_diverging_agent_stops_and_the_others_go_on(room_world):
     alone = _short_run(cfg, stack_hparams([good]), keys[:1], room_world)
     for x, y in zip(jax.tree.leaves(st.actor), jax.tree.leaves(alone.actor)):
         assert np.allclose(np.asarray(x)[0], np.asarray(y)[0], atol=1e-5)
+
+
+def _dead_joint_unit(critic: dict, obs: jax.Array, action: jax.Array, scale: np.ndarray) -> bool:
+    """The critic's last hidden layer has a single unit and it is 0 for every (obs, action): Q is constant."""
+    from autorl_nav.policies.networks import mlp
+
+    h = jax.nn.relu(mlp(critic["embed"], obs * scale))
+    return bool((mlp(critic["joint"][:-1], jnp.concatenate([h, action], -1)) <= 0).all())
+
+
+def test_zero_hidden_biases_keep_the_pf_critics_one_unit_layer_alive_at_init():
+    """The paper's PF critic ends in a joint layer of width 1 ([62, 1]). With fan-in biases it starts dead (Q
+    constant, no gradient for the actor) in 30 of the CLI's first 100 seeds, seed 0 among them; with zero biases
+    (TF-Agents) in 4."""
+    from autorl_nav.policies.networks import init_critic
+    from autorl_nav.train.config import make_train_config
+
+    cfg = make_train_config("pf")
+    scale = obs_scale(cfg.env)
+    obs = jax.random.uniform(jax.random.key(99), (2048, cfg.env.obs_dim)) / scale  # scaled: uniform in [0, 1)
+    action = jax.random.uniform(jax.random.key(98), (2048, 2), minval=-1.0, maxval=1.0)
+    dead = {}
+    for bias_init in ("fan_in", "zero"):
+        critics = [init_critic(jax.random.split(jax.random.key(s), 4)[1], cfg.env.obs_dim, cfg.critic_embed,
+                               cfg.critic_joint, bias_init=bias_init) for s in range(20)]
+        dead[bias_init] = [s for s, c in enumerate(critics) if _dead_joint_unit(c, obs, action, scale)]
+    assert 0 in dead["fan_in"] and len(dead["fan_in"]) >= 4
+    assert dead["zero"] == []

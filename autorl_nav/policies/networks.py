@@ -12,15 +12,22 @@ from autorl_nav.env.config import EnvConfig
 Params = list  # [{"w": (n_in, n_out), "b": (n_out,)}, ...]
 
 
-def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = 3e-3) -> Params:
-    """Layers for sizes (n_in, h1, ..., n_out): fan-in uniform init, final layer uniform +-final_scale."""
+BIAS_INITS = ("fan_in", "zero")
+
+
+def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = 3e-3, bias_init: str = "fan_in") -> Params:
+    """Layers for sizes (n_in, h1, ..., n_out): weights uniform +-1/sqrt(fan-in); the other biases the same
+    ("fan_in", the DDPG paper) or 0 ("zero", TF-Agents, the AutoRL paper's library); the last layer's weights
+    and biases uniform +-final_scale."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:])):
-        bound = final_scale if i == len(sizes) - 2 else 1.0 / np.sqrt(n_in)
+        last = i == len(sizes) - 2
+        bound = final_scale if last else 1.0 / np.sqrt(n_in)
         kw, kb = jax.random.split(k)
+        b = jax.random.uniform(kb, (n_out,), minval=-bound, maxval=bound)
         layers.append({"w": jax.random.uniform(kw, (n_in, n_out), minval=-bound, maxval=bound),
-                       "b": jax.random.uniform(kb, (n_out,), minval=-bound, maxval=bound)})
+                       "b": b if last or bias_init == "fan_in" else jnp.zeros_like(b)})
     return layers
 
 
@@ -38,9 +45,10 @@ def obs_scale(cfg: EnvConfig) -> np.ndarray:
     return np.tile(frame, cfg.history).astype(np.float32)
 
 
-def init_actor(key: jax.Array, obs_dim: int, widths: tuple[int, ...], act_dim: int = 2) -> Params:
+def init_actor(key: jax.Array, obs_dim: int, widths: tuple[int, ...], act_dim: int = 2,
+               bias_init: str = "fan_in") -> Params:
     """Actor layers obs -> widths -> act_dim."""
-    return init_mlp(key, (obs_dim, *widths, act_dim))
+    return init_mlp(key, (obs_dim, *widths, act_dim), bias_init=bias_init)
 
 
 def actor_apply(layers: Params, obs: jax.Array, scale: jax.Array) -> jax.Array:
@@ -48,12 +56,14 @@ def actor_apply(layers: Params, obs: jax.Array, scale: jax.Array) -> jax.Array:
     return jnp.tanh(mlp(layers, obs * scale))
 
 
-def init_critic(key: jax.Array, obs_dim: int, embed: tuple[int, ...], joint: tuple[int, ...], act_dim: int = 2) -> dict:
+def init_critic(key: jax.Array, obs_dim: int, embed: tuple[int, ...], joint: tuple[int, ...], act_dim: int = 2,
+                bias_init: str = "fan_in") -> dict:
     """Critic: {"embed": obs -> embed widths, "joint": (embed[-1] + act_dim) -> joint widths -> 1}.
     An empty embed joins the action at the input (one MLP on [obs, action], as Stable-Baselines3 does)."""
     k_e, k_j = jax.random.split(key)
-    emb = init_mlp(k_e, (obs_dim, *embed)) if embed else []
-    return {"embed": emb, "joint": init_mlp(k_j, ((embed[-1] if embed else obs_dim) + act_dim, *joint, 1))}
+    emb = init_mlp(k_e, (obs_dim, *embed), bias_init=bias_init) if embed else []
+    joint = init_mlp(k_j, ((embed[-1] if embed else obs_dim) + act_dim, *joint, 1), bias_init=bias_init)
+    return {"embed": emb, "joint": joint}
 
 
 def critic_apply(params: dict, obs: jax.Array, action: jax.Array, scale: jax.Array) -> jax.Array:

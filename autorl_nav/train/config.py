@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 
 from autorl_nav.env.config import EnvConfig, EnvParams, make_config, make_params
+from autorl_nav.policies.networks import BIAS_INITS
 
 PAPER_WIDTHS = {
     "p2p": dict(actor_widths=(50, 20, 10), critic_embed=(50, 20), critic_joint=(10, 10)),
@@ -38,6 +39,7 @@ class TrainConfig:
     eval_episodes: int = 64  # held-out episodes per evaluation
     eval_max_steps: int = 500  # evaluation episode limit [steps]
     update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (bench/README.md)
+    bias_init: str = "fan_in"  # hidden-layer biases at init: "fan_in" uniform +-1/sqrt(fan-in), "zero" (TF-Agents)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
@@ -57,6 +59,7 @@ class TrainConfig:
             "eval_episodes": self.eval_episodes >= 1,
             "eval_max_steps": self.eval_max_steps >= 1,
             "update_backend": self.update_backend in UPDATE_BACKENDS,
+            "bias_init": self.bias_init in BIAS_INITS,
         }
         for name, ok in checks.items():
             if not ok:
