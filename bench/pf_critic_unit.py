@@ -1,0 +1,46 @@
+"""How alive the PF critic's 1-unit joint layer is at the end of a training run: the fraction of replay samples on
+which the unit is active (> 0), per agent, read from a run directory's checkpoint.
+
+python bench/pf_critic_unit.py RUN_DIR    # a run of `autorl-nav train --task pf` with the paper's critic [62, 1]
+
+Where the unit is off, Q is constant and the actor gets no gradient (bench/README.md, "The PF critic")."""
+
+from __future__ import annotations
+
+import argparse
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from autorl_nav.policies.networks import mlp, obs_scale
+from autorl_nav.train.config import make_train_config
+from autorl_nav.train.replay import Replay, sample
+
+SAMPLES = 8192
+
+
+def active_fraction(ckpt, agent: int, history: int, scale: np.ndarray) -> float:
+    """Fraction of SAMPLES replay (obs, action) pairs on which the critic's last hidden layer (width 1) is > 0."""
+    rb = Replay(**{f: jnp.asarray(ckpt[f".replay.{f}"][agent]) for f in Replay._fields})
+    batch = sample(rb, jax.random.key(0), SAMPLES, history)
+    layer = lambda part, i: {k: ckpt[f".critic['{part}'][{i}]['{k}']"][agent] for k in ("w", "b")}
+    h = jax.nn.relu(mlp([layer("embed", 0), layer("embed", 1)], batch.obs * scale))
+    pre = mlp([layer("joint", 0), layer("joint", 1)], jnp.concatenate([h, batch.actions], -1))
+    return float((pre > 0).mean())
+
+
+def main() -> None:
+    """Print one line per agent."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("run_dir")
+    args = p.parse_args()
+    ckpt = np.load(f"{args.run_dir}/checkpoint.npz")
+    cfg = make_train_config("pf")
+    for agent in range(ckpt[".replay.frames"].shape[0]):
+        frac = active_fraction(ckpt, agent, cfg.env.history, obs_scale(cfg.env))
+        print(f"agent {agent}: the 1-unit layer is active on {frac:.3f} of {SAMPLES} replay samples")
+
+
+if __name__ == "__main__":
+    main()
