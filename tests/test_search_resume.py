@@ -106,6 +106,8 @@ def test_the_winners_are_judged_over_their_own_and_a_retrained_training_seed(hal
         assert judged[best] == winner["reeval"]
         fresh += len(judged)
     assert summary["env_steps_judging"] == fresh * search_job.TINY_HALVING.steps
+    curves = json.loads((out / "best_curves.json").read_text())  # the figure shows the named winners
+    assert [curves[p]["number"] for p in ("1", "2")] == [summary["phase1"]["number"], summary["phase2"]["number"]]
     assert not list((out / "trials").rglob("checkpoint.*"))
 
 

@@ -121,8 +121,8 @@ def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> li
 
 
 def plot_best_curves(curves_json: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:
-    """Learning curves (held-out evaluations against env steps) of the best trial of each phase, from
-    best_curves.json. Writes out.png/.svg."""
+    """Learning curves (held-out evaluations against env steps) of each phase's winner (or best trial so far),
+    from best_curves.json. Writes out.png/.svg."""
     import json
 
     data = json.loads(Path(curves_json).read_text())
@@ -130,11 +130,11 @@ def plot_best_curves(curves_json: Path, out: Path, metrics: tuple[str, ...] = ("
     for ax, metric in zip(axes[0], metrics):
         for (phase, d), color in zip(sorted(data.items()), COLORS):
             ax.plot(d["eval_steps"], d["curve"].get(metric, []), "o-", color=color,
-                    label=f"phase {phase} best (trial {d['number']})")
+                    label=f"phase {phase} {'winner' if d.get('winner') else 'best so far'} (trial {d['number']})")
         ax.set_xlabel("env steps")
         ax.set_ylabel(metric.replace("_", " "))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle("best trial of each phase, held-out evaluation")
+    fig.suptitle("each phase's winner (or best trial so far), held-out evaluation")
     fig.tight_layout()
     return _save(fig, out)

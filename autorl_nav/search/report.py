@@ -76,7 +76,8 @@ def trial_rows(study: optuna.Study, phase: int) -> list[dict]:
 
 
 def write_trials_table(storage, prefix: str, path: Path) -> list[dict]:
-    """Write trials.csv and best_curves.json next to it; returns the rows."""
+    """Write trials.csv and best_curves.json (learning curves of each phase's winner, or of its best trial before
+    it has one) next to it; returns the rows."""
     studies = phase_studies(storage, prefix)
     rows = [row for p, st in studies.items() for row in trial_rows(st, p)]
     params = sorted({k for r in rows for k in r if k.startswith("p.")})
@@ -87,9 +88,11 @@ def write_trials_table(storage, prefix: str, path: Path) -> list[dict]:
     replace_text(Path(path), buf.getvalue())
     curves = {}
     for p, st in studies.items():
-        best = best_trial(st)
+        winner = st.user_attrs.get("winner")  # once a phase is judged, its winner; before, its best trial so far
+        best = st.trials[winner["number"]] if winner else best_trial(st)
         if best is not None:
-            curves[str(p)] = {"number": best.number, "eval_steps": best.user_attrs.get("eval_steps", []),
+            curves[str(p)] = {"number": best.number, "winner": bool(winner),
+                              "eval_steps": best.user_attrs.get("eval_steps", []),
                               "curve": best.user_attrs.get("curve", {})}
     replace_text(Path(path).with_name("best_curves.json"), json.dumps(curves, indent=1))
     return rows
