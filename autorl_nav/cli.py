@@ -94,7 +94,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
     hand = w1["seeded_reeval"]
     print(f"phase 1 winner: trial {w1['number']}, true objective {w1['reeval']['objective']:.3f} "
           f"+- {w1['reeval']['objective_se']:.3f} over {judged} (hand-tuned trial 0: "
-          + (f"{hand['objective']:.3f})" if hand and hand["objective"] is not None else "pruned or failed)"))
+          + (f"{hand['objective']:.3f})" if hand else "pruned or failed)"))
     print(f"phase 2 winner: trial {w2['number']}, shaped return {w2['reeval']['shaped_return']:.2f}, "
           f"true objective {w2['reeval']['objective']:.3f} +- {w2['reeval']['objective_se']:.3f}")
     print(f"best policy: {summary['best_policy']}")

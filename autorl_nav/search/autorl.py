@@ -305,13 +305,13 @@ class Search:
                 runs[run_key(o["number"], o["replica"])] = {k: o[k] for k in keep}  # objective: its training's
         futures = {}
         for n, t in chosen.items():
+            cfg, hp = self.setup(phase, t.params, reward)
+            cfg = replace(cfg, eval_episodes=episodes)
+            env_params = {k: np.asarray(v) for k, v in hp.env._asdict().items()}
             for key in [run_key(n, r) for r in range(seeds)]:
                 if runs[key].get("failed") or runs[key].get("episodes") == episodes:
                     continue  # diverged, or re-evaluated already
-                cfg, hp = self.setup(phase, t.params, reward)
-                job = ReevalJob(replace(cfg, eval_episodes=episodes),
-                                {k: np.asarray(v) for k, v in hp.env._asdict().items()}, runs[key]["policy"], n)
-                futures[key] = self.executor.submit(run_reeval, job)
+                futures[key] = self.executor.submit(run_reeval, ReevalJob(cfg, env_params, runs[key]["policy"], n))
         for key, fut in futures.items():
             runs[key].update({**fut.result(), "episodes": episodes})
         study.set_user_attr("reeval_runs", runs)

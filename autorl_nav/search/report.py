@@ -17,8 +17,8 @@ from optuna.trial import TrialState
 from autorl_nav.policies.saved import replace_file
 
 COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "objective_se", "success", "collision",
-           "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "reeval_seeds", "seeded", "wall_s",
-           "policy", "error")
+           "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "reeval_seeds",
+           "seeded", "wall_s", "policy", "error")
 
 
 def replace_text(path: Path, text: str) -> None:
