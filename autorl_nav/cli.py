@@ -65,11 +65,13 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from autorl_nav.search.executors import make_executor
     from autorl_nav.search.presets import get_preset
     from autorl_nav.search.spaces import parse_range
+    from autorl_nav.train.config import PAPER_WIDTHS, parse_widths
 
     out = Path(args.out or f"runs/search_{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
+    widths = {**PAPER_WIDTHS[args.task], **parse_widths(args.widths)} if args.widths else None
     overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs", "reeval_seeds")
                  if getattr(args, k) is not None}
     if args.trials is not None:
@@ -77,7 +79,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
     settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, **overrides),
                               out_dir=str(out), storage=args.storage, study=args.study, seed=args.seed,
                               ranges=dict(parse_range(r) for r in args.range), phase2_objective=args.phase2_objective,
-                              backend=args.backend, resume=args.resume)
+                              backend=args.backend, resume=args.resume, widths=widths)
     get_world(args.map)  # a missing or malformed map fails here, before any training
     search = Search(settings)  # checks the ranges and the storage, before any training
     executor = make_executor(args.executor, args.workers, args.address)
@@ -249,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     se.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
                     help="override a search range, e.g. reward.goal=0:30 or actor_widths.0=8:128 (repeatable)")
+    se.add_argument("--widths", metavar="A0,A1,A2/E0,E1/J0,J1",
+                    help="phase 1's networks and phase 2's trial 0; phase 2 searches one width per layer of them "
+                         "(default: the paper's for the task)")
     se.add_argument("--phase2-objective", choices=("return", "true"), default="return",
                     help="phase 2 maximizes the shaped return (the paper) or the true objective")
     se.add_argument("--trials", type=int, help="override the preset's trials per phase")

@@ -51,8 +51,8 @@ def room_yaml(folder: str) -> str:
 
 def settings(out: str, map_yaml: str, storage: str | None = None, resume: bool = False, **kw) -> SearchSettings:
     """The tiny search's settings (preset=TINY_HALVING for the halving one)."""
-    return SearchSettings(task="p2p", map=map_yaml, preset=kw.pop("preset", TINY), out_dir=out, storage=storage,
-                          ranges=RANGES, resume=resume, seed=kw.pop("seed", 0), **kw)
+    return SearchSettings(task=kw.pop("task", "p2p"), map=map_yaml, preset=kw.pop("preset", TINY), out_dir=out,
+                          storage=storage, ranges=kw.pop("ranges", RANGES), resume=resume, seed=kw.pop("seed", 0), **kw)
 
 
 def run(out: str, map_yaml: str, executor, storage: str | None = None, resume: bool = False, **kw) -> dict:

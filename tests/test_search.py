@@ -23,11 +23,11 @@ import optuna
 import pytest
 
 from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
-from autorl_nav.search.autorl import Search
+from autorl_nav.search.autorl import JUDGING, Search
 from autorl_nav.search.executors import LocalExecutor
 from autorl_nav.search.presets import get_preset, trial_setup
 from autorl_nav.search.spaces import SearchSpaceError, distributions, search_spaces, seeded_point
-from autorl_nav.search.storage import StorageError
+from autorl_nav.search.storage import StorageError, open_study
 from autorl_nav.search.trials import trial_keys
 from autorl_nav.train.config import PAPER_WIDTHS, make_hparams
 from tests import search_job
@@ -58,6 +58,40 @@ def test_the_seeded_trials_are_the_hand_tuned_reward_and_the_default_widths(task
         assert getattr(cfg, field) == widths
     assert cfg.total_steps == preset.steps and cfg.eval_episodes == preset.eval_episodes
     assert len(PAPER[task]["reward"]) == len(reward_terms(task))
+
+
+def test_given_networks_train_phase_1_and_set_phase_2s_layers_and_trial_0(tmp_path):
+    """--widths with PF's critic joined by one layer ([62]): phase 1 trains that network, phase 2 searches one
+    width per layer of it (no critic_joint.1) and its trial 0 is that network; the study's identity tells it apart."""
+    widths = {**PAPER_WIDTHS["pf"], "critic_joint": (62,)}
+    given = Search(search_job.settings(str(tmp_path / "a"), "room.yaml", task="pf", ranges={}, widths=widths),
+                   progress=False)
+    default = Search(search_job.settings(str(tmp_path / "b"), "room.yaml", task="pf", ranges={}), progress=False)
+    names = [p.name for p in given.spaces[2]]
+    assert "critic_joint.0" in names and "critic_joint.1" not in names
+    assert "critic_joint.1" in [p.name for p in default.spaces[2]]
+    phase1 = given.setup(1, seeded_point(given.spaces[1]), None)[0]
+    phase2 = given.setup(2, seeded_point(given.spaces[2]), seeded_point(given.spaces[1]))[0]
+    for field, w in widths.items():
+        assert getattr(phase1, field) == getattr(phase2, field) == w, field
+    assert default.setup(1, seeded_point(default.spaces[1]), None)[0].critic_joint == (62, 1)
+    assert given.identity(1, None) != default.identity(1, None)
+
+
+def test_a_study_stored_with_the_judging_fields_resumes_and_another_preset_does_not(tmp_path):
+    """Studies stored before the judging settings left the identity carry them in 'preset': a resume ignores them
+    there, and still refuses a study whose trials were trained differently."""
+    search = Search(search_job.settings(str(tmp_path), "room.yaml"), progress=False)
+    identity = search.identity(1, None)
+    storage = optuna.storages.InMemoryStorage()
+    old = {**identity, "preset": {**identity["preset"], "reeval_top": 9, "reeval_seeds": 1}}
+    optuna.create_study(study_name="s", storage=storage).set_user_attr("identity", old)
+    assert open_study(storage, "s", identity, True, ignored={"preset": JUDGING}).study_name == "s"
+    with pytest.raises(StorageError, match="another search"):
+        open_study(storage, "s", identity, True)
+    other = {**identity, "preset": {**identity["preset"], "steps": 1}}
+    with pytest.raises(StorageError, match=r"differs in \['preset'\]"):
+        open_study(storage, "s", other, True, ignored={"preset": JUDGING})
 
 
 def test_phase_1_cma_es_starts_near_its_best_trial_and_phase_2_wider(tmp_path):
@@ -98,6 +132,21 @@ class CannedExecutor:
         return fut
 
 
+def three_told_trials(search: Search, folder: Path, canned: dict) -> optuna.Study:
+    """A phase-1 study of trials 0, 1, 2 told their canned seed-0 objective, each with a policy file in folder."""
+    study = optuna.create_study(direction="maximize")
+    for n in range(3):
+        study.enqueue_trial(seeded_point(search.spaces[1]))
+        t = study.ask(fixed_distributions=distributions(search.spaces[1]))
+        for suffix in (".npz", ".json"):
+            (folder / f"policy_{n}_0{suffix}").write_text("a policy")
+        for k, v in {"policy": str(folder / f"policy_{n}_0.npz"), "objective": canned[(n, 0)],
+                     "shaped_return": 10 * canned[(n, 0)]}.items():
+            t.set_user_attr(k, v)
+        study.tell(t, canned[(n, 0)])
+    return study
+
+
 def test_a_winner_is_judged_over_fresh_training_seeds_so_a_lucky_seed_does_not_win(tmp_path):
     """Trial 1's own training run was lucky (0.9), its retrained seeds are not (0.1): judged on one seed it wins,
     on three seeds trial 2 (0.6, 0.5, 0.55) does. Every judged trial is retrained once per fresh seed, and a
@@ -111,16 +160,7 @@ def test_a_winner_is_judged_over_fresh_training_seeds_so_a_lucky_seed_does_not_w
         preset = dataclasses.replace(search_job.TINY, reeval_top=2, reeval_seeds=seeds)
         search = Search(search_job.settings(str(folder), "room.yaml", preset=preset), progress=False)
         search.executor = CannedExecutor(folder, canned)
-        study = optuna.create_study(direction="maximize")
-        for n in range(3):
-            study.enqueue_trial(seeded_point(search.spaces[1]))
-            t = study.ask(fixed_distributions=distributions(search.spaces[1]))
-            for suffix in (".npz", ".json"):
-                (folder / f"policy_{n}_0{suffix}").write_text("a policy")
-            for k, v in {"policy": str(folder / f"policy_{n}_0.npz"), "objective": canned[(n, 0)],
-                         "shaped_return": 10 * canned[(n, 0)]}.items():
-                t.set_user_attr(k, v)
-            study.tell(t, canned[(n, 0)])
+        study = three_told_trials(search, folder, canned)
         winners[seeds] = search.name_winner(study, 1, None)
         assert sorted(search.executor.trained) == [(n, r) for n in range(3) for r in range(1, seeds)]
         search.name_winner(study, 1, None)
@@ -131,6 +171,36 @@ def test_a_winner_is_judged_over_fresh_training_seeds_so_a_lucky_seed_does_not_w
     assert judged["seed_objectives"] == [0.6, 0.5, 0.55] and judged["objective"] == pytest.approx(0.55)
     assert judged["objective_se"] == pytest.approx(np.std([0.6, 0.5, 0.55], ddof=1) / np.sqrt(3))
     assert winners[3]["seeded_reeval"]["objective"] == pytest.approx(0.3)
+
+
+class KilledExecutor(CannedExecutor):
+    """A CannedExecutor whose process is killed (Ctrl-C) while its second population trains."""
+
+    def submit(self, fn, job) -> cf.Future:
+        if fn.__name__ == "run_population" and len(self.trained) >= len(job.numbers):
+            fut = cf.Future()
+            fut.set_exception(KeyboardInterrupt())
+            return fut
+        return super().submit(fn, job)
+
+
+def test_a_judging_killed_midway_keeps_the_seeds_it_trained(tmp_path):
+    """3 trials x 2 fresh seeds train as 2 populations of 3; killed during the second, the study keeps the
+    first's runs, and the next judging trains only the second's."""
+    canned = {(n, r): 0.1 * (n + r + 1) for n in range(3) for r in range(3)}
+    preset = dataclasses.replace(search_job.TINY, reeval_top=3, reeval_seeds=3, population=3)
+    search = Search(search_job.settings(str(tmp_path), "room.yaml", preset=preset), progress=False)
+    study = three_told_trials(search, tmp_path, canned)
+    search.executor = KilledExecutor(tmp_path, canned)
+    with pytest.raises(KeyboardInterrupt):
+        search.name_winner(study, 1, None)
+    first = search.executor.trained
+    assert len(first) == 3 and set(study.user_attrs["reeval_runs"]) == {f"{n}/{r}" for n, r in first} | {
+        f"{n}/0" for n in range(3)}
+    search.executor = CannedExecutor(tmp_path, canned)
+    winner = search.name_winner(study, 1, None)
+    assert sorted(first + search.executor.trained) == [(n, r) for n in range(3) for r in (1, 2)]
+    assert winner["number"] == 2 and winner["reeval"]["objective"] == pytest.approx(0.4)
 
 
 def test_a_retrained_seed_gets_a_fresh_key_and_seed_0_is_the_trials_own():
@@ -195,6 +265,9 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
     (["--storage", "sqlite:////no/such/folder/study.db"], "does not exist"),
     (["--workers", "0"], "--workers must be >= 1"),
     (["--reeval-seeds", "0"], "--reeval-seeds must be >= 1"),
+    (["--widths", "50,20/50,20/10,10"], "TrainConfig.actor_widths out of range"),
+    (["--widths", "50,20,x/50,20/10"], "widths must read"),
+    (["--widths", "50,20,1000/50,20/10,10"], "actor_widths.2: 4:256 excludes the hand-tuned value 1000"),
 ])
 def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, args, words):
     out = tmp_path / "search"

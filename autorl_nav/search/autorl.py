@@ -18,12 +18,12 @@ from tqdm import tqdm
 
 from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
 from autorl_nav.search.report import best_trial, copy_policy, export_best, replace_text, write_outputs
-from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc
+from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc, width_values
 from autorl_nav.search.storage import default_url, masked, open_storage, open_study
 from autorl_nav.search.judging import judged, members_tag, missing_seeds, run_key, split_evenly
 from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, failed_outcomes, run_population,
                                       run_reeval, steps_done)
-from autorl_nav.train.config import stack_hparams
+from autorl_nav.train.config import TrainConfig, stack_hparams
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
@@ -44,11 +44,14 @@ class SearchSettings:
     phase2_objective: str = "return"  # "return": shaped return as in the paper; "true": the true objective
     backend: str = "jax"  # DDPG update backend
     resume: bool = False
+    widths: dict | None = None  # {width field: tuple}: phase 1's networks and phase 2's trial 0 (None: the task's)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
         if self.phase2_objective not in PHASE2_OBJECTIVES:
             raise ValueError(f"phase2_objective must be one of {PHASE2_OBJECTIVES}, got {self.phase2_objective!r}")
+        if self.widths is not None:
+            TrainConfig(**self.widths)  # ValueError naming the layer field if a network cannot be built
 
     @property
     def storage_url(self) -> str:
@@ -93,7 +96,7 @@ class Search:
     def __init__(self, settings: SearchSettings, progress: bool = True):
         self.s, self.progress, self.executor = settings, progress, None
         self.out = Path(settings.out_dir).resolve()  # trials remember absolute run directories
-        self.spaces = search_spaces(settings.task, settings.ranges)
+        self.spaces = search_spaces(settings.task, settings.ranges, settings.widths)
         if settings.storage is None:  # the default storage lives in the search directory
             self.out.mkdir(parents=True, exist_ok=True)
         self.storage = open_storage(settings.storage_url)
@@ -106,13 +109,15 @@ class Search:
         (JUDGING) is left out: a finished phase can be judged again with more seeds or episodes."""
         s = self.s
         preset = {k: v for k, v in asdict(s.preset).items() if k not in JUDGING}
+        widths = {"widths": s.widths} if s.widths else {}  # (a study stored before --widths has no such key)
         return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": preset, "seed": s.seed,
                                       "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
-                                      "phase2_objective": s.phase2_objective, "backend": s.backend}))
+                                      "phase2_objective": s.phase2_objective, "backend": s.backend, **widths}))
 
     def setup(self, phase: int, params: dict, reward: dict | None, steps: int | None = None):
         """(TrainConfig, Hparams) of a trial of this phase, trained for `steps` (default: the preset's)."""
-        reward_values, widths = (params, None) if phase == 1 else (reward, params)
+        base = width_values(self.s.widths) if self.s.widths else None
+        reward_values, widths = (params, base) if phase == 1 else (reward, params)
         return trial_setup(self.s.task, self.s.map, self.s.preset, reward_values, widths, self.s.backend, steps)
 
     # --- one generation -------------------------------------------------------------------------
@@ -165,8 +170,9 @@ class Search:
         return jobs
 
     def run_jobs(self, study: optuna.Study, phase: int, label: str, jobs: list[PopulationJob], steps: int,
-                 tell: list[optuna.Trial], n_total: int) -> list[dict]:
-        """Train the populations; tell each trial of `tell` as its population finishes; every agent's outcome."""
+                 tell: list[optuna.Trial], n_total: int, on_result=None) -> list[dict]:
+        """Train the populations; tell each trial of `tell` and call on_result(job, outcomes) as its population
+        finishes; every agent's outcome."""
         by_number = {t.number: t for t in tell}
         if getattr(self.executor, "in_process", False):  # jobs run inside submit: their own bars show progress
             jobs = [replace(job, progress=self.progress) for job in jobs]
@@ -177,13 +183,15 @@ class Search:
         pending, told, outcomes = set(futures), 0, []
         while pending:
             finished, pending = cf.wait(pending, timeout=2.0)
-            for fut in finished:
+            for fut in [f for f in futures if f in finished]:  # in submission order
                 job = futures[fut]
                 try:
                     result = fut.result()
                 except Exception as err:  # noqa: BLE001 - a lost worker fails its trials, not the search
                     result = failed_outcomes(job, f"{type(err).__name__}: {err}")
                 outcomes += result
+                if on_result:
+                    on_result(job, result)
                 for o in result:
                     if o["number"] in by_number:
                         self.tell(study, phase, by_number[o["number"]], o)
@@ -257,7 +265,8 @@ class Search:
         """Run a phase to its trial budget (continuing a stored one), re-evaluate its top trials, name the winner:
         {'number', 'params', 'policy', 'objective', ...}."""
         n_total = self.s.preset.phase1_trials if phase == 1 else self.s.preset.phase2_trials
-        study = open_study(self.storage, f"{self.s.study}-phase{phase}", self.identity(phase, reward), self.s.resume)
+        study = open_study(self.storage, f"{self.s.study}-phase{phase}", self.identity(phase, reward), self.s.resume,
+                           ignored={"preset": JUDGING})
         if not study.get_trials(deepcopy=False):
             study.enqueue_trial(seeded_point(self.spaces[phase]), user_attrs={"seeded": "hand-tuned defaults"})
         while True:
@@ -296,13 +305,18 @@ class Search:
         runs = study.user_attrs.get("reeval_runs", {})  # run_key(number, replica) -> {policy, re-evaluation}
         for n, t in chosen.items():
             runs.setdefault(run_key(n, 0), {"policy": t.user_attrs["policy"]})
+        def store(job: PopulationJob, outcomes: list[dict]) -> None:  # a killed judging keeps the seeds it trained
+            for o in outcomes:
+                keep = ("failed", "error") if o.get("failed") else ("policy", "objective")
+                runs[run_key(o["number"], o["replica"])] = {k: o[k] for k in keep}  # objective: its training's
+            study.set_user_attr("reeval_runs", runs)
+            drop_checkpoint(job.run_dir)
+
         jobs = self.seed_jobs(phase, chosen, reward, missing_seeds(runs, chosen, seeds))
         if jobs:
             label = f"phase {phase} judging {len(chosen)} trials x {seeds} seeds"
             n_finished = len(study.get_trials(deepcopy=False, states=FINISHED))
-            for o in self.run_jobs(study, phase, label, jobs, self.s.preset.steps, [], n_finished):
-                keep = ("failed", "error") if o.get("failed") else ("policy", "objective")
-                runs[run_key(o["number"], o["replica"])] = {k: o[k] for k in keep}  # objective: its training's
+            self.run_jobs(study, phase, label, jobs, self.s.preset.steps, [], n_finished, on_result=store)
         futures = {}
         for n, t in chosen.items():
             cfg, hp = self.setup(phase, t.params, reward)
@@ -315,8 +329,6 @@ class Search:
         for key, fut in futures.items():
             runs[key].update({**fut.result(), "episodes": episodes})
         study.set_user_attr("reeval_runs", runs)
-        for job in jobs:
-            drop_checkpoint(job.run_dir)
         summaries = {str(n): judged(runs, n, seeds) for n in chosen}
         study.set_user_attr("reeval", summaries)
 

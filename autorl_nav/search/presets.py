@@ -93,8 +93,9 @@ def reward_overrides(task: str, values: dict) -> tuple[dict, dict]:
 
 
 def width_overrides(values: dict) -> dict:
-    """Phase-2 values -> TrainConfig width fields."""
-    return {field: tuple(int(values[f"{field}.{i}"]) for i in range(n)) for field, n in WIDTH_FIELDS}
+    """Phase-2 values {'actor_widths.0': w, ...} -> TrainConfig width fields (as many layers as values)."""
+    layers = {field: sorted(int(k.split(".")[1]) for k in values if k.split(".")[0] == field) for field in WIDTH_FIELDS}
+    return {field: tuple(int(values[f"{field}.{i}"]) for i in idx) for field, idx in layers.items()}
 
 
 def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: dict | None = None,

@@ -14,7 +14,7 @@ from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
 from autorl_nav.train.config import PAPER_WIDTHS
 
 PHASES = (1, 2)
-WIDTH_FIELDS = (("actor_widths", 3), ("critic_embed", 2), ("critic_joint", 2))
+WIDTH_FIELDS = ("actor_widths", "critic_embed", "critic_joint")  # TrainConfig fields phase 2 searches
 
 
 class SearchSpaceError(ValueError):
@@ -108,20 +108,31 @@ def reward_space(task: str) -> list[Param]:
     return space
 
 
-def width_space(task: str) -> list[Param]:
-    """Phase 2: 3 actor widths, 2 critic embedding widths, 2 critic joint widths ('actor_widths.0', ...)."""
+def width_space(task: str, widths: dict | None = None) -> list[Param]:
+    """Phase 2: one width per layer of the phase-1 networks `widths` ({field: tuple}; None: the task's paper
+    widths, 3 actor, 2 critic embedding and 2 critic joint layers), named 'actor_widths.0', ...; those networks are
+    trial 0."""
     lo, hi = WIDTH_RANGE[task]
+    base = {**PAPER_WIDTHS[task], **(widths or {})}
     space = []
-    for field, n in WIDTH_FIELDS:
-        for i in range(n):
-            w = PAPER_WIDTHS[task][field][i]
-            space.append(Param(f"{field}.{i}", lo, hi, True, w, w, 1, f"{field} layer {i} width [units]"))
+    for field in WIDTH_FIELDS:
+        for i, w in enumerate(base[field]):
+            paper = PAPER_WIDTHS[task][field]
+            space.append(Param(f"{field}.{i}", lo, hi, True, paper[i] if i < len(paper) else w, w, 1,
+                               f"{field} layer {i} width [units]"))
     return space
 
 
-def search_spaces(task: str, ranges: dict[str, tuple[float, float]] | None = None) -> dict[int, list[Param]]:
-    """{phase: space} with user range overrides {name: (low, high)}; SearchSpaceError on an unknown or bad one."""
-    spaces = {1: reward_space(task), 2: width_space(task)}
+def width_values(widths: dict) -> dict[str, int]:
+    """{field: tuple of widths} -> phase-2 values {'actor_widths.0': w, ...} (the inverse of presets.width_overrides)."""
+    return {f"{field}.{i}": int(w) for field in WIDTH_FIELDS for i, w in enumerate(widths[field])}
+
+
+def search_spaces(task: str, ranges: dict[str, tuple[float, float]] | None = None,
+                  widths: dict | None = None) -> dict[int, list[Param]]:
+    """{phase: space} with user range overrides {name: (low, high)} and phase-1 networks `widths` (None: the task's);
+    SearchSpaceError on an unknown or bad range."""
+    spaces = {1: reward_space(task), 2: width_space(task, widths)}
     ranges = dict(ranges or {})
     known = [p.name for space in spaces.values() for p in space]
     unknown = sorted(set(ranges) - set(known))

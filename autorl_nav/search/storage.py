@@ -47,15 +47,20 @@ def open_storage(url: str) -> optuna.storages.BaseStorage:
         raise StorageError(f"storage URL {masked(url)!r} cannot be reached: {first}") from None
 
 
-def open_study(storage, name: str, identity: dict, resume: bool, direction: str = "maximize") -> optuna.Study:
+def open_study(storage, name: str, identity: dict, resume: bool, direction: str = "maximize",
+               ignored: dict[str, tuple[str, ...]] | None = None) -> optuna.Study:
     """Create study `name`, or with resume load it; StorageError if it exists without resume or was made for
-    another search (its stored identity: task, map, preset, spaces, seed)."""
+    another search (its stored identity: task, map, preset, spaces, seed). `ignored` {key: sub-keys}: fields an older
+    version stored inside identity[key] that no longer tell two searches apart."""
     existing = {s.study_name: s for s in optuna.get_all_study_summaries(storage)}
     if name in existing:
         if not resume:
             raise StorageError(f"study {name!r} already exists in the storage; pass --resume to continue it, or a "
                                f"new --out / --study name")
         stored = existing[name].user_attrs.get("identity")
+        for key, subkeys in (ignored or {}).items():
+            if isinstance((stored or {}).get(key), dict):
+                stored = {**stored, key: {k: v for k, v in stored[key].items() if k not in subkeys}}
         if stored != identity:
             diff = sorted(k for k in set(identity) | set(stored or {}) if (stored or {}).get(k) != identity.get(k))
             raise StorageError(f"study {name!r} was created for another search (differs in {diff}); "
