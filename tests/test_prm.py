@@ -6,7 +6,7 @@ from scipy import ndimage
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from autorl_nav.sim import grid
-from autorl_nav.sim.grid import WorldConfig, build_world, map_geometry, prm_paths
+from autorl_nav.sim.grid import WorldConfig, build_world, guidance_paths, map_geometry
 from autorl_nav.sim.maps import bundled_map_names, load_map
 from autorl_nav.sim.planner import PlanningError, _build_graph, _segment_cost
 from autorl_nav.sim.prm import build_roadmap, roadmap_path, roadmap_path_pool
@@ -202,12 +202,12 @@ def test_prm_paths_are_world_frame_cached_and_build_a_world(tmp_path, monkeypatc
     occ = empty_room(8.0, 6.0)
     cfg = WorldConfig(n_paths=8, path_min_m=2.0, path_max_m=5.0, max_path_vertices=8)
     geo = map_geometry(occ, cfg.robot_radius)
-    verts, counts = prm_paths(geo, cfg)
+    verts, counts = guidance_paths(geo, cfg, "prm")
     assert [p.name.split("-")[0] for p in grid.cache_dir().iterdir()] == ["prm_paths"]
     local, local_counts = roadmap_path_pool(geo.region, geo.clearance_m, geo.resolution, 8, 2.0, 5.0, 8, cfg.seed)
     np.testing.assert_array_equal(verts, local + np.asarray(geo.origin, np.float32))
     np.testing.assert_array_equal(counts, local_counts)
-    cached = prm_paths(geo, cfg)
+    cached = guidance_paths(geo, cfg, "prm")
     np.testing.assert_array_equal(cached[0], verts)
     world = build_world(occ, cfg, paths=(verts, counts))
     np.testing.assert_array_equal(np.asarray(world.paths), verts)
@@ -219,7 +219,7 @@ def test_world_config_picks_the_prm_for_the_path_pool(tmp_path, monkeypatch):
     occ = empty_room(8.0, 6.0)
     cfg = WorldConfig(n_paths=8, path_min_m=2.0, path_max_m=5.0, max_path_vertices=8, path_planner="prm")
     world = build_world(occ, cfg)
-    verts, counts = prm_paths(map_geometry(occ, cfg.robot_radius), cfg)
+    verts, counts = guidance_paths(map_geometry(occ, cfg.robot_radius), cfg, "prm")
     np.testing.assert_array_equal(np.asarray(world.paths), verts)
     np.testing.assert_array_equal(np.asarray(world.path_lengths), counts)
     with pytest.raises(ValueError, match="WorldConfig.path_planner"):

@@ -76,11 +76,8 @@ def _pooled(rows: list[dict]) -> str:
     return "" if n <= 1 else f" ({n} buildings pooled)"
 
 
-def success_by_building(rows: list[dict], task: str, out: Path) -> Figure | None:
+def success_by_building(sel: list[dict], task: str, out: Path) -> Figure:
     """Fig. 5: success per building and method, grouped bars with intervals."""
-    sel = _of(rows, "buildings", task)
-    if not sel:
-        return None
     buildings, policies = list(dict.fromkeys(r["building"] for r in sel)), _policies(sel)
     width = 0.8 / len(policies)
     fig, ax = plt.subplots(figsize=(max(5.0, 1.6 * len(buildings) * max(1, len(policies) / 3)), 4.6))
@@ -101,11 +98,8 @@ def success_by_building(rows: list[dict], task: str, out: Path) -> Figure | None
     return _finish(fig, title, f"success_by_building_{task}", out, ax)
 
 
-def success_vs_pedestrians(rows: list[dict], task: str, out: Path) -> Figure | None:
+def success_vs_pedestrians(sel: list[dict], task: str, out: Path) -> Figure:
     """Fig. 7a: success against the number of pedestrians."""
-    sel = _of(rows, "pedestrians", task)
-    if not sel:
-        return None
     counts = sorted({r["pedestrians"] for r in sel})
     fig, ax = plt.subplots(figsize=(5.5, 4))
     _lines(ax, sel, lambda r: r["pedestrians"], counts)
@@ -115,11 +109,8 @@ def success_vs_pedestrians(rows: list[dict], task: str, out: Path) -> Figure | N
     return _finish(fig, title, f"success_vs_pedestrians_{task}", out, ax)
 
 
-def success_vs_length(rows: list[dict], task: str, out: Path) -> Figure | None:
+def success_vs_length(sel: list[dict], task: str, out: Path) -> Figure:
     """Figs. 7b, 7c (PF path length) and 8 (P2P goal distance): one panel per pedestrian count."""
-    sel = _of(rows, "length", task)
-    if not sel:
-        return None
     buckets = sorted({r["bucket"] for r in sel}, key=lambda b: float(re.match(r"[a-z]+([\d.]+)-", b).group(1)))
     labels = [re.sub(r"^[a-z]+", "", b) + " m" for b in buckets]
     counts = sorted({r["pedestrians"] for r in sel})
@@ -133,11 +124,8 @@ def success_vs_length(rows: list[dict], task: str, out: Path) -> Figure | None:
     return _finish(fig, f"{TASK_NAME[task]} success against {what}{_pooled(sel)}", f"success_vs_length_{task}", out)
 
 
-def success_vs_noise(rows: list[dict], task: str, out: Path) -> Figure | None:
+def success_vs_noise(sel: list[dict], task: str, out: Path) -> Figure:
     """Fig. 9: success against each noise source, one panel per source."""
-    sel = _of(rows, "noise", task)
-    if not sel:
-        return None
     sources = [s for s in NOISE_LEVELS if any(r["noise_source"] == s for r in sel)]
     fig, axes = plt.subplots(1, len(sources), figsize=(5 * len(sources), 4), squeeze=False)
     for ax, src in zip(axes[0], sources):
@@ -150,12 +138,9 @@ def success_vs_noise(rows: list[dict], task: str, out: Path) -> Figure | None:
     return _finish(fig, title, f"success_vs_noise_{task}", out)
 
 
-def sample_trajectories(results: ResultsDir, rows: list[dict], task: str, out: Path) -> Figure | None:
+def sample_trajectories(results: ResultsDir, sel: list[dict], task: str, out: Path) -> Figure:
     """Figs. 6 and 10: the first two policies' stored episodes in the first building, on its map, with the
     guidance path."""
-    sel = _of(rows, "buildings", task)
-    if not sel:
-        return None
     m = results.manifest()
     label = sel[0]["building"]
     cell = next(c for c in m["request"]["cells"] if c.startswith(f"{task}_{label}_buildings_"))
@@ -173,12 +158,19 @@ def sample_trajectories(results: ResultsDir, rows: list[dict], task: str, out: P
     return Figure(f"trajectories_{task}", title)
 
 
+SWEEP_FIGURES = (("buildings", success_by_building), ("pedestrians", success_vs_pedestrians),
+                 ("length", success_vs_length), ("noise", success_vs_noise))
+
+
 def write_figures(results: ResultsDir, rows: list[dict]) -> list[Figure]:
-    """Every figure the rows support, in DIR/figures; returns those written."""
+    """Every figure the rows support (each drawn from the rows of its sweep and task), in DIR/figures; returns
+    those written."""
     out = results.root / "figures"
     figures = []
     for task in dict.fromkeys(r["task"] for r in rows):
-        for draw in (success_by_building, success_vs_pedestrians, success_vs_length, success_vs_noise):
-            figures.append(draw(rows, task, out))
-        figures.append(sample_trajectories(results, rows, task, out))
-    return [f for f in figures if f is not None]
+        for sweep, draw in SWEEP_FIGURES:
+            if sel := _of(rows, sweep, task):
+                figures.append(draw(sel, task, out))
+        if sel := _of(rows, "buildings", task):
+            figures.append(sample_trajectories(results, sel, task, out))
+    return figures

@@ -119,7 +119,7 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
         lambda: sector_distance_fields(geo.occupied, iso, cfg.sectors, cfg.sector_reach_cells),
     )
     if paths is None:
-        paths = prm_paths(geo, cfg) if cfg.path_planner == "prm" else pooled_paths(geo, cfg)
+        paths = guidance_paths(geo, cfg, cfg.path_planner)
     verts, counts = paths
     nodes, routes, route_len = pedestrian_routes(geo, cfg)
     free = np.flatnonzero(geo.region.ravel()).astype(np.int32)
@@ -164,26 +164,17 @@ def stack_worlds(worlds: list[World]) -> World:
     return jax.tree.map(lambda *a: jnp.stack(a), *[pad(w) for w in worlds])
 
 
-def pooled_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(P, V, 2) world-frame guidance paths [m] and (P,) vertex counts from the grid planner (cached)."""
+def guidance_paths(geo: MapGeometry, cfg: WorldConfig, planner: str = "grid") -> tuple[np.ndarray, np.ndarray]:
+    """(P, V, 2) world-frame guidance paths [m] and (P,) vertex counts from the grid planner or, planner "prm",
+    the probabilistic roadmap (cached), for build_world(paths=...)."""
     from autorl_nav.sim.planner import path_pool
-
-    key = ("paths", geo.region.tobytes(), geo.region.shape, geo.resolution, cfg.n_paths, cfg.path_min_m,
-           cfg.path_max_m, cfg.max_path_vertices, cfg.seed)
-    verts, counts = _cached(key, lambda: path_pool(geo.region, geo.clearance_m, geo.resolution, cfg.n_paths,
-                                                    cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices, cfg.seed))
-    return verts + np.asarray(geo.origin, np.float32), counts
-
-
-def prm_paths(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(P, V, 2) world-frame guidance paths [m] and (P,) vertex counts from the probabilistic roadmap (cached), for build_world(paths=...)."""
     from autorl_nav.sim.prm import PRM_VERSION, roadmap_path_pool
 
-    key = ("prm_paths", PRM_VERSION, geo.region.tobytes(), geo.region.shape, geo.resolution, cfg.n_paths,
-           cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices, cfg.seed)
-    verts, counts = _cached(key, lambda: roadmap_path_pool(geo.region, geo.clearance_m, geo.resolution, cfg.n_paths,
-                                                           cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices,
-                                                           cfg.seed))
+    plan, tag = (roadmap_path_pool, ("prm_paths", PRM_VERSION)) if planner == "prm" else (path_pool, ("paths",))
+    key = tag + (geo.region.tobytes(), geo.region.shape, geo.resolution, cfg.n_paths, cfg.path_min_m,
+                 cfg.path_max_m, cfg.max_path_vertices, cfg.seed)
+    verts, counts = _cached(key, lambda: plan(geo.region, geo.clearance_m, geo.resolution, cfg.n_paths,
+                                              cfg.path_min_m, cfg.path_max_m, cfg.max_path_vertices, cfg.seed))
     return verts + np.asarray(geo.origin, np.float32), counts
 
 

@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 from autorl_nav.sim.planner import (PlanningError, _Graph, _build_graph, _check_grids, _padded, _pool_error, _rdp,
                                     _segment_cost, _shortcut, _trace)
 
-PRM_VERSION = 1  # bump when this module changes what it computes (part of grid.prm_paths' cache key)
+PRM_VERSION = 1  # bump when this module changes what it computes (part of grid.guidance_paths' cache key)
 # Defaults measured on the 5 bundled buildings (robot radius 0.15 m, seeds 0-2, one core): 128-596 uniform nodes plus
 # 14-52 % bridge nodes, 0.1-0.8 s per build, 2-8 ms per query; over 60 random pairs per building, paths are 1-9 %
 # longer on average (at most 2.1 times) than the grid planner's shortest ones. 1 or 2 m^2 per node, or k = 10 or 15,
