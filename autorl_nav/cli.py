@@ -65,13 +65,13 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from autorl_nav.search.executors import make_executor
     from autorl_nav.search.presets import get_preset
     from autorl_nav.search.spaces import parse_range
-    from autorl_nav.train.config import PAPER_WIDTHS, parse_widths
+    from autorl_nav.train.config import parse_widths
 
     out = Path(args.out or f"runs/search_{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
-    widths = {**PAPER_WIDTHS[args.task], **parse_widths(args.widths)} if args.widths else None
+    widths = parse_widths(args.widths) or None  # all three layer fields, or the task's defaults
     overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs", "reeval_seeds")
                  if getattr(args, k) is not None}
     if args.trials is not None:

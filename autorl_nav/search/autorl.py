@@ -18,7 +18,8 @@ from tqdm import tqdm
 
 from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
 from autorl_nav.search.report import best_trial, copy_policy, export_best, replace_text, write_outputs
-from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc, width_values
+from autorl_nav.search.spaces import (WIDTH_FIELDS, distributions, search_spaces, seeded_point, space_doc,
+                                      width_values)
 from autorl_nav.search.storage import default_url, masked, open_storage, open_study
 from autorl_nav.search.judging import judged, members_tag, missing_seeds, run_key, split_evenly
 from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, failed_outcomes, run_population,
@@ -44,13 +45,15 @@ class SearchSettings:
     phase2_objective: str = "return"  # "return": shaped return as in the paper; "true": the true objective
     backend: str = "jax"  # DDPG update backend
     resume: bool = False
-    widths: dict | None = None  # {width field: tuple}: phase 1's networks and phase 2's trial 0 (None: the task's)
+    widths: dict | None = None  # {every WIDTH_FIELDS field: tuple}: phase 1's networks (None: the task's)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field."""
         if self.phase2_objective not in PHASE2_OBJECTIVES:
             raise ValueError(f"phase2_objective must be one of {PHASE2_OBJECTIVES}, got {self.phase2_objective!r}")
         if self.widths is not None:
+            if missing := sorted(set(WIDTH_FIELDS) - set(self.widths)):
+                raise ValueError(f"SearchSettings.widths lacks {missing}; give every one of {WIDTH_FIELDS}")
             TrainConfig(**self.widths)  # ValueError naming the layer field if a network cannot be built
 
     @property

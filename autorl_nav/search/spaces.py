@@ -113,7 +113,7 @@ def width_space(task: str, widths: dict | None = None) -> list[Param]:
     widths, 3 actor, 2 critic embedding and 2 critic joint layers), named 'actor_widths.0', ...; those networks are
     trial 0."""
     lo, hi = WIDTH_RANGE[task]
-    base = {**PAPER_WIDTHS[task], **(widths or {})}
+    base = widths or PAPER_WIDTHS[task]
     space = []
     for field in WIDTH_FIELDS:
         for i, w in enumerate(base[field]):
