@@ -29,7 +29,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     import jax
 
-    from autorl_nav.train.config import make_hparams, make_train_config, parse_widths, stack_hparams
+    from autorl_nav.train.config import make_hparams, make_train_config, one_unit_warning, parse_widths, stack_hparams
     from autorl_nav.train.loop import train
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
@@ -40,6 +40,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
                             update_backend=args.backend, bias_init=args.bias_init,
                             **({} if args.n_step is None else {"n_step": args.n_step}), **parse_widths(args.widths))
+    _warn(one_unit_warning(cfg))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
@@ -48,6 +49,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
     print(json.dumps({"run_dir": str(out), "failed": result.failed.tolist(), "final_eval": final,
                       "wall_s": round(result.wall_s, 1)}))
     return 0
+
+
+def _warn(message: str | None) -> None:
+    """Print a warning line to stderr, if there is one."""
+    if message:
+        print(f"autorl-nav: warning: {message}", file=sys.stderr)
 
 
 def _stop_on_sigterm(signum, frame) -> None:
@@ -65,13 +72,14 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from autorl_nav.search.executors import make_executor
     from autorl_nav.search.presets import get_preset
     from autorl_nav.search.spaces import parse_range
-    from autorl_nav.train.config import parse_widths
+    from autorl_nav.train.config import make_train_config, one_unit_warning, parse_widths
 
     out = Path(args.out or f"runs/search_{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
     widths = parse_widths(args.widths) or None  # all three layer fields, or the task's defaults
+    _warn(one_unit_warning(make_train_config(args.task, **(widths or {}))))
     overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs", "reeval_seeds")
                  if getattr(args, k) is not None}
     if args.trials is not None:

@@ -7,7 +7,8 @@ ddpg-hand-pf) run path-following episodes with the same start poses, guided by a
 evaluation rules (the first collision ends an episode), 500 steps. Episodes come from EPISODE_SEED, which the
 parameter search of APF and DWA (bench/tune_baselines.py) does not use.
 
-Run from the repository root: python bench/baselines.py [--episodes 100]   (writes bench/out/baselines.jsonl)
+Run from the repository root: python bench/baselines.py [--episodes 100] [--only NAME ...]
+(writes bench/out/baselines.jsonl; with --only, replaces those baselines' lines and keeps the others)
 """
 
 from __future__ import annotations
@@ -55,13 +56,17 @@ def main() -> None:
     """Evaluate every registered baseline; print and save one line each."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--only", nargs="+", choices=list(REGISTRY), help="run these baselines only")
     args = ap.parse_args()
+    out = Path(__file__).parent / "out" / "baselines.jsonl"
+    kept = {}
+    if args.only and out.exists():
+        kept = {line["baseline"]: line for line in map(json.loads, filter(None, out.read_text().splitlines()))}
     world = get_world(MAP)
     geo = map_geometry(load_map(MAP), WorldConfig().robot_radius)
     base = scenarios(NavEnv(make_config("p2p")), make_params("p2p"), world, args.episodes)
     guided = guided_scenarios(geo, roadmap_of(geo), base, base.path.shape[1])
-    lines = []
-    for name in REGISTRY:
+    for name in args.only or REGISTRY:
         cfg, policy = make_policy(name)
         env, params = NavEnv(cfg), make_params(cfg.task)
         scns = base if cfg.task == "p2p" else guided.scenarios
@@ -75,10 +80,9 @@ def main() -> None:
         if cfg.task == "pf":
             line["prm_paths_found"] = int(guided.planned.sum())
         print(json.dumps(line), flush=True)
-        lines.append(line)
-    out = Path(__file__).parent / "out"
-    out.mkdir(exist_ok=True)
-    (out / "baselines.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+        kept[name] = line
+    out.parent.mkdir(exist_ok=True)
+    out.write_text("".join(json.dumps(kept[n]) + "\n" for n in REGISTRY if n in kept))
 
 
 if __name__ == "__main__":

@@ -114,6 +114,16 @@ def parse_widths(text: str | None) -> dict:
     return {"actor_widths": actor, "critic_embed": embed, "critic_joint": joint}
 
 
+def one_unit_warning(cfg: TrainConfig) -> str | None:
+    """A warning when the critic's last joint layer is a single ReLU unit (the paper's PF [62, 1]); else None."""
+    if len(cfg.critic_joint) < 2 or cfg.critic_joint[-1] != 1:
+        return None
+    text = lambda ws: ",".join(str(w) for w in ws)
+    fix = "/".join(text(ws) for ws in (cfg.actor_widths, cfg.critic_embed, cfg.critic_joint[:-1]))
+    return (f"the critic's joint layers {list(cfg.critic_joint)} end in one ReLU unit; it dies early in training and "
+            f"the actor then learns nothing (bench/README.md, pf_critic_unit.py). --widths {fix} drops it")
+
+
 def make_train_config(task: str = "p2p", preset: str = "default", widths: str | None = None, **overrides) -> TrainConfig:
     """TrainConfig for a task: the env preset's static shaping and the paper's widths for the task."""
     env = make_config(task, preset, **overrides.pop("env_overrides", {}))
