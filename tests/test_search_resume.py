@@ -44,7 +44,9 @@ def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_tr
         if t.state.name != "RUNNING":
             assert after[(1, n)] == (t.state.name, t.params, t.value, t.intermediate_values)
     assert after == trials(out)  # and training resumed from checkpoints gives the uninterrupted results
-    assert json.loads((tmp_path / "summary.json").read_text())["phase2"]["number"] in (0, 1)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["phase2"]["number"] in (0, 1)
+    assert summary["wall_s"] > summary["wall_s_this_run"]  # the killed run's generation 0 is counted too
 
 
 def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path):
@@ -106,6 +108,9 @@ def test_the_winners_are_judged_over_their_own_and_a_retrained_training_seed(hal
         assert judged[best] == winner["reeval"]
         fresh += len(judged)
     assert summary["env_steps_judging"] == fresh * search_job.TINY_HALVING.steps
+    rows = list(csv.DictReader((out / "trials.csv").open()))  # the table marks each phase's winner, once
+    assert sorted((r["phase"], r["number"]) for r in rows if r["winner"] == "True") == [
+        ("1", str(summary["phase1"]["number"])), ("2", str(summary["phase2"]["number"]))]
     curves = json.loads((out / "best_curves.json").read_text())  # the figure shows the named winners
     assert [curves[p]["number"] for p in ("1", "2")] == [summary["phase1"]["number"], summary["phase2"]["number"]]
     assert not list((out / "trials").rglob("checkpoint.*"))

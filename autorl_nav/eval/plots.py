@@ -86,7 +86,7 @@ def _num(text: str) -> float:
 def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> list[Path]:
     """The paper's Fig. 4: each phase's objective against trial number (completed trials as dots with their
     standard error, pruned ones as grey triangles, failed ones as crosses at the bottom, the best so far as a step
-    line). Writes out.png/.svg."""
+    line; trials judged over several seeds as diamonds at their mean, the winner a star). Writes out.png/.svg."""
     import csv
 
     rows = list(csv.DictReader(Path(trials_csv).open()))
@@ -101,13 +101,17 @@ def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> li
         ax.errorbar(x, y, yerr=se, fmt="o", ms=4, color="tab:blue", alpha=0.8, label="trial")
         if len(y):
             ax.step(x, np.maximum.accumulate(y), where="post", color="tab:orange", lw=2, label="best so far")
-            seeded = [int(r["number"]) for r in done if r["seeded"]]
-            ax.plot(seeded, [y[list(x).index(n)] for n in seeded], "s", color="tab:green", ms=8, label="hand-tuned")
+        key = "objective" if phase_labels[phase].startswith("true") else "shaped_return"
+        rung_value = lambda r: _num(r["value"] if r["state"] == "COMPLETE" else r[key])  # a pruned trial: its rung's
+        seeded = [r for r in mine if r["seeded"] and r["state"] in ("COMPLETE", "PRUNED")]
+        if seeded:
+            ax.plot([int(r["number"]) for r in seeded], [rung_value(r) for r in seeded], "s", color="tab:green",
+                    ms=8, label="hand-tuned")
         pruned = [r for r in mine if r["state"] == "PRUNED"]
         if pruned:
-            key = "objective" if phase_labels[phase].startswith("true") else "shaped_return"
-            ax.plot([int(r["number"]) for r in pruned], [_num(r[key]) for r in pruned], "v", color="tab:gray",
+            ax.plot([int(r["number"]) for r in pruned], [rung_value(r) for r in pruned], "v", color="tab:gray",
                     ms=5, label="pruned (its rung's value)")
+        _plot_judged(ax, mine, phase_labels[phase].startswith("true"))
         failed = [int(r["number"]) for r in mine if r["state"] == "FAIL"]
         if failed:
             ax.plot(failed, [np.nanmin(y) if len(y) else 0] * len(failed), "x", color="tab:red", label="failed")
@@ -118,6 +122,21 @@ def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> li
         ax.legend(fontsize=8)
     fig.tight_layout()
     return _save(fig, out)
+
+
+def _plot_judged(ax, rows: list[dict], true_objective: bool) -> None:
+    """The judged trials of one phase at their mean over training seeds (objective with its standard error)."""
+    judged = [r for r in rows if r.get("reeval_seeds") not in (None, "", "None")]
+    if not judged:
+        return
+    key = "reeval_objective" if true_objective else "reeval_shaped_return"
+    se = lambda r: _num(r["reeval_objective_se"]) if true_objective else 0.0
+    for r in judged:
+        win = r.get("winner") == "True"
+        ax.errorbar([int(r["number"])], [_num(r[key])], yerr=[se(r)], fmt="*" if win else "D", ms=13 if win else 6,
+                    color="tab:red", mfc="tab:red" if win else "none", zorder=5,
+                    label=f"winner, judged over {r['reeval_seeds']} seeds" if win else None)
+    ax.plot([], [], "D", color="tab:red", mfc="none", ms=6, label="judged: mean over seeds")
 
 
 def plot_best_curves(curves_json: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:

@@ -104,7 +104,15 @@ class Search:
             self.out.mkdir(parents=True, exist_ok=True)
         self.storage = open_storage(settings.storage_url)
         self.out.mkdir(parents=True, exist_ok=True)
-        self.t0 = time.perf_counter()
+        self.t0 = self.mark = time.perf_counter()
+
+    def tick(self, study: optuna.Study, every_s: float = 30.0) -> None:
+        """Add the seconds since the last tick to the study's "wall_s" (at most every `every_s`), so that a phase's
+        wall-clock adds up over resumes; a kill loses at most `every_s` of it."""
+        now = time.perf_counter()
+        if now - self.mark >= every_s:
+            study.set_user_attr("wall_s", round(study.user_attrs.get("wall_s", 0.0) + now - self.mark, 1))
+            self.mark = now
 
     # --- identity and trial setups --------------------------------------------------------------
     def identity(self, phase: int, reward: dict | None) -> dict:
@@ -205,7 +213,9 @@ class Search:
                             for f, j in futures.items())
             bar.set_postfix(trials=f"{done_before + told}/{n_total}", best=_best_text(study), refresh=False)
             bar.update(max(steps_now - bar.n, 0))
+            self.tick(study)
         bar.close()
+        self.tick(study, every_s=0.0)
         return outcomes
 
     def run_generation(self, study: optuna.Study, phase: int, generation: int, trials: list[optuna.Trial],
@@ -270,6 +280,7 @@ class Search:
         n_total = self.s.preset.phase1_trials if phase == 1 else self.s.preset.phase2_trials
         study = open_study(self.storage, f"{self.s.study}-phase{phase}", self.identity(phase, reward), self.s.resume,
                            ignored={"preset": JUDGING})
+        self.mark = time.perf_counter()
         if not study.get_trials(deepcopy=False):
             study.enqueue_trial(seeded_point(self.spaces[phase]), user_attrs={"seeded": "hand-tuned defaults"})
         while True:
@@ -332,6 +343,7 @@ class Search:
         for key, fut in futures.items():
             runs[key].update({**fut.result(), "episodes": episodes})
         study.set_user_attr("reeval_runs", runs)
+        self.tick(study, every_s=0.0)
         summaries = {str(n): judged(runs, n, seeds) for n in chosen}
         study.set_user_attr("reeval", summaries)
 
@@ -367,6 +379,11 @@ class Search:
         return sum(sum(rungs[:int(t.user_attrs.get("rung", 0)) + 1])
                    for t in study.get_trials(deepcopy=False, states=FINISHED))
 
+    def phase_wall_s(self, phase: int) -> float:
+        """Seconds the phase has trained and judged, summed over every run of the search that stored them."""
+        study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
+        return float(study.user_attrs.get("wall_s", 0.0))
+
     def steps_judging(self, phase: int) -> int:
         """Env steps the phase spent retraining its top trials with fresh seeds (name_winner)."""
         study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
@@ -388,7 +405,9 @@ class Search:
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,
                    "env_steps_judging": sum(self.steps_judging(p) for p in (1, 2)),
-                   "storage": masked(self.s.storage_url), "wall_s": round(time.perf_counter() - self.t0, 1),
+                   "storage": masked(self.s.storage_url),
+                   "wall_s": round(sum(self.phase_wall_s(p) for p in (1, 2)), 1),  # over every resume
+                   "wall_s_this_run": round(time.perf_counter() - self.t0, 1),
                    "phase1": w1, "phase2": w2, "best_policy": str(self.out / "best_policy.npz"),
                    "trials_table": str(self.out / "trials.csv"),
                    "figures": [str(self.out / f"{n}.png") for n in ("search_progress", "best_learning_curves")],

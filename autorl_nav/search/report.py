@@ -18,7 +18,7 @@ from autorl_nav.policies.saved import replace_file
 
 COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "objective_se", "success", "collision",
            "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "reeval_seeds",
-           "seeded", "wall_s", "policy", "error")
+           "winner", "seeded", "wall_s", "policy", "error")
 
 
 def replace_text(path: Path, text: str) -> None:
@@ -60,13 +60,14 @@ def phase_studies(storage, prefix: str) -> dict[int, optuna.Study]:
 def trial_rows(study: optuna.Study, phase: int) -> list[dict]:
     """One flat row per trial: outcome, re-evaluation and parameters (p.<name>)."""
     reeval = study.user_attrs.get("reeval", {})
+    winner = (study.user_attrs.get("winner") or {}).get("number")
     rows = []
     for t in study.get_trials(deepcopy=False):
         a, r = t.user_attrs, reeval.get(str(t.number), {})
         row = {"phase": phase, "number": t.number, "generation": a.get("generation"), "state": t.state.name,
                "value": t.value, "seeded": a.get("seeded", ""), "reeval_objective": r.get("objective"),
                "reeval_objective_se": r.get("objective_se"), "reeval_shaped_return": r.get("shaped_return"),
-               "reeval_seeds": r.get("seeds"),
+               "reeval_seeds": r.get("seeds"), "winner": t.number == winner,
                "error": (a.get("error") or "").splitlines()[0] if a.get("error") else ""}
         row.update({k: a.get(k) for k in ("objective", "objective_se", "success", "collision", "shaped_return",
                                           "wall_s", "policy")})
