@@ -2,9 +2,10 @@
 
 Prints one JSON line: wall-clock, trials, trials per hour, the best policy's true objective and the hand-tuned
 trial's, both re-evaluated on the same fresh held-out episodes, with standard errors. Appends it to
-bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>[_halving<ETA>]/ (plots,
-trials.csv). With --halving ETA the search runs successive halving and the line says how many env steps it trained.
-Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p] [--workers 1] [--seed 0] [--halving ETA]
+bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>[_pf][_halving<ETA>]/
+(plots, trials.csv). With --halving ETA the search runs successive halving and the line says how many env steps it
+trained. Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p|pf] [--widths A/E/J] [--workers 1]
+[--seed 0] [--halving ETA]
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ sys.path.insert(0, str(ROOT))
 from autorl_nav.search.autorl import Search, SearchSettings  # noqa: E402
 from autorl_nav.search.executors import LocalExecutor  # noqa: E402
 from autorl_nav.search.presets import get_preset  # noqa: E402
+from autorl_nav.train.config import parse_widths  # noqa: E402
 
 
 def main() -> None:
@@ -32,11 +34,13 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--halving", type=int, default=1, metavar="ETA", help="successive halving (1: off)")
+    ap.add_argument("--widths", help="phase 1's networks, as autorl-nav search --widths (PF: 323,47,560/522,41/62)")
     args = ap.parse_args()
-    out = ROOT / "bench" / "out" / f"autorl_{args.preset}{f'_halving{args.halving}' if args.halving > 1 else ''}"
+    task = "" if args.task == "p2p" else f"_{args.task}"
+    out = ROOT / "bench" / "out" / f"autorl_{args.preset}{task}{f'_halving{args.halving}' if args.halving > 1 else ''}"
     shutil.rmtree(out, ignore_errors=True)
     settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, halving=args.halving),
-                              out_dir=str(out), seed=args.seed)
+                              out_dir=str(out), seed=args.seed, widths=parse_widths(args.widths) or None)
     executor = LocalExecutor(args.workers)
     try:
         summary = Search(settings).run(executor)
@@ -45,7 +49,7 @@ def main() -> None:
     n = settings.preset.phase1_trials + settings.preset.phase2_trials
     w1, w2 = summary["phase1"], summary["phase2"]
     line = {"preset": args.preset, "task": args.task, "map": args.map, "workers": args.workers, "seed": args.seed,
-            "halving": args.halving, "env_steps_trained": summary["env_steps_trained"],
+            "halving": args.halving, "widths": args.widths, "env_steps_trained": summary["env_steps_trained"],
             "env_steps_without_halving": summary["env_steps_without_halving"],
             "wall_s": summary["wall_s_this_run"], "trials": n,
             "trials_per_hour": round(3600 * n / summary["wall_s_this_run"], 1),
