@@ -8,6 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
@@ -116,6 +117,7 @@ def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> li
         if failed:
             ax.plot(failed, [np.nanmin(y) if len(y) else 0] * len(failed), "x", color="tab:red", label="failed")
         ax.set_xlabel("trial")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel(phase_labels[phase])
         ax.set_title(f"phase {phase}: {'reward' if phase == 1 else 'network'} shaping")
         ax.grid(alpha=0.3)
@@ -131,12 +133,13 @@ def _plot_judged(ax, rows: list[dict], true_objective: bool) -> None:
         return
     key = "reeval_objective" if true_objective else "reeval_shaped_return"
     se = lambda r: _num(r["reeval_objective_se"]) if true_objective else 0.0
+    seeds = int(float(judged[0]["reeval_seeds"]))
+    how = "re-evaluated on fresh episodes" if seeds == 1 else f"judged: mean over {seeds} training seeds"
     for r in judged:
         win = r.get("winner") == "True"
         ax.errorbar([int(r["number"])], [_num(r[key])], yerr=[se(r)], fmt="*" if win else "D", ms=13 if win else 6,
-                    color="tab:red", mfc="tab:red" if win else "none", zorder=5,
-                    label=f"winner, judged over {r['reeval_seeds']} seeds" if win else None)
-    ax.plot([], [], "D", color="tab:red", mfc="none", ms=6, label="judged: mean over seeds")
+                    color="tab:red", mfc="tab:red" if win else "none", zorder=5, label="winner" if win else None)
+    ax.plot([], [], "D", color="tab:red", mfc="none", ms=6, label=how)
 
 
 def plot_best_curves(curves_json: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:
