@@ -88,6 +88,10 @@ def test_wilson_and_t_intervals_and_aggregates_on_a_synthetic_table():
     lo, hi = wilson(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
     assert wilson(0, 20)[0] == 0.0 and 0.1 < wilson(0, 20)[1] < 0.2
+    for n in range(1, 300):  # the interval holds its rate exactly, at 0 and 1 too (figures draw p - lo, hi - p)
+        for k in (0, n // 3, n):
+            lo, hi = wilson(k, n)
+            assert lo <= k / n <= hi
     x = np.array([1.0, 2.0, 4.0, 7.0])
     m, a, b = mean_ci(x)
     ref = sps.t.interval(0.95, 3, loc=x.mean(), scale=sps.sem(x))
