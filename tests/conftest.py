@@ -25,8 +25,8 @@ from autorl_nav.sim.procedural import empty_room, generate_office  # noqa: E402
 from tests.search_runs import shared_search  # noqa: E402
 
 ROOM_CFG = WorldConfig(path_min_m=5.0, path_max_m=10.0, n_paths=16)
-SLOWEST_FIRST = ("test_search_resume.py", "test_search.py", "test_learning.py", "test_ddpg.py")  # about 11, 9,
-# 5 and 4 minutes of a 2-worker run (.ci/run, 2026-12-16)
+SLOWEST_FIRST = ("test_search_quick.py", "test_search_resume.py", "test_search.py", "test_learning.py",
+                 "test_ddpg.py")  # about 13 (when AUTORL_NAV_SLOW=1), 11, 9, 5 and 4 minutes of a 2-worker run
 
 
 def pytest_collection_modifyitems(items):
