@@ -31,7 +31,7 @@ from autorl_nav.search.storage import StorageError, open_study
 from autorl_nav.search.trials import trial_keys
 from autorl_nav.train.config import PAPER_WIDTHS, make_hparams
 from tests import search_job
-from tests.search_runs import ROOT, cli, job, search, trials
+from tests.search_runs import ROOT, cli, search, trials
 
 POSTGRES = os.environ.get("AUTORL_NAV_TEST_POSTGRES")  # a PostgreSQL URL; .ci/run starts a server and sets it
 NEED = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: a missing service fails instead of skipping

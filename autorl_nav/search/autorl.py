@@ -17,7 +17,8 @@ from optuna.trial import TrialState
 from tqdm import tqdm
 
 from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
-from autorl_nav.search.report import best_trial, copy_policy, export_best, replace_text, write_outputs
+from autorl_nav.search.report import (best_trial, copy_policy, export_best, phase_studies, replace_text,
+                                      write_outputs)
 from autorl_nav.search.spaces import (WIDTH_FIELDS, distributions, search_spaces, seeded_point, space_doc,
                                       width_values)
 from autorl_nav.search.storage import default_url, masked, open_storage, open_study
@@ -372,21 +373,14 @@ class Search:
                                      len(self.s.preset.rung_steps) - 1, tuple(r for _, r in part)))
         return jobs
 
-    def steps_trained(self, phase: int) -> int:
-        """Env steps the phase's finished trials trained, every rung they reached counted."""
-        study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
+    def steps_trained(self, study: optuna.Study) -> int:
+        """Env steps a phase's finished trials trained, every rung they reached counted."""
         rungs = self.s.preset.rung_steps
         return sum(sum(rungs[:int(t.user_attrs.get("rung", 0)) + 1])
                    for t in study.get_trials(deepcopy=False, states=FINISHED))
 
-    def phase_wall_s(self, phase: int) -> float:
-        """Seconds the phase has trained and judged, summed over every run of the search that stored them."""
-        study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
-        return float(study.user_attrs.get("wall_s", 0.0))
-
-    def steps_judging(self, phase: int) -> int:
-        """Env steps the phase spent retraining its top trials with fresh seeds (name_winner)."""
-        study = optuna.load_study(study_name=f"{self.s.study}-phase{phase}", storage=self.storage)
+    def steps_judging(self, study: optuna.Study) -> int:
+        """Env steps a phase spent retraining its top trials with fresh seeds (name_winner)."""
         fresh = [k for k in study.user_attrs.get("reeval_runs", {}) if not k.endswith("/0")]
         return len(fresh) * self.s.preset.steps
 
@@ -399,14 +393,14 @@ class Search:
         replace_text(self.out / "best_policy_trial.json", json.dumps(
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
         write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
-        trained = {p: self.steps_trained(p) for p in (1, 2)}
+        studies = list(phase_studies(self.storage, self.s.study).values())
         summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name,
-                   "env_steps_trained": sum(trained.values()),
+                   "env_steps_trained": sum(self.steps_trained(st) for st in studies),
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,
-                   "env_steps_judging": sum(self.steps_judging(p) for p in (1, 2)),
+                   "env_steps_judging": sum(self.steps_judging(st) for st in studies),
                    "storage": masked(self.s.storage_url),
-                   "wall_s": round(sum(self.phase_wall_s(p) for p in (1, 2)), 1),  # over every resume
+                   "wall_s": round(sum(st.user_attrs.get("wall_s", 0.0) for st in studies), 1),  # over resumes
                    "wall_s_this_run": round(time.perf_counter() - self.t0, 1),
                    "phase1": w1, "phase2": w2, "best_policy": str(self.out / "best_policy.npz"),
                    "trials_table": str(self.out / "trials.csv"),
