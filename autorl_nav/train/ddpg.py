@@ -86,18 +86,20 @@ def bootstrap_discount(cfg: TrainConfig, hp: Hparams, b: Batch) -> jax.Array:
     return (hp.gamma if cfg.n_step == 1 else hp.gamma**b.horizon) * (1.0 - b.terminated)
 
 
-def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tuple[AgentState, jax.Array]:
-    """One DDPG gradient step on a sampled batch (n-step returns when cfg.n_step > 1), with TD3's target-policy
-    smoothing when hp.target_noise > 0; returns (state, (critic_loss, actor_loss, q_mean))."""
+def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: jax.Array,
+                  learn: jax.Array | bool = True) -> tuple[AgentState, jax.Array]:
+    """One DDPG gradient step on batch b (n-step returns when cfg.n_step > 1), with TD3's target-policy smoothing
+    when hp.target_noise > 0 (noise from key); applied where learn, and where losses and parameters stay finite
+    (else the agent is marked diverged). Returns (state, (critic_loss, actor_loss, q_mean), zeros unless learn)."""
     scale = jnp.asarray(obs_scale(cfg.env))
-    b = sample(st.replay, key, cfg.batch_size, cfg.env.history, cfg.n_step, hp.gamma)
+    obs, next_obs = b.obs * scale, b.next_obs * scale  # scaled once; the networks below get scale 1
     norm = jnp.maximum(b.weight.sum(), 1.0)
-    next_a = actor_apply(st.actor_target, b.next_obs, scale) + target_smoothing(hp, key, (cfg.batch_size, 2))
-    next_q = critic_apply(st.critic_target, b.next_obs, jnp.clip(next_a, -1.0, 1.0), scale)
+    next_a = actor_apply(st.actor_target, next_obs, 1.0) + target_smoothing(hp, key, (cfg.batch_size, 2))
+    next_q = critic_apply(st.critic_target, next_obs, jnp.clip(next_a, -1.0, 1.0), 1.0)
     target = jax.lax.stop_gradient(b.rewards + bootstrap_discount(cfg, hp, b) * next_q)
 
     def critic_loss(c):
-        q = critic_apply(c, b.obs, b.actions, scale)
+        q = critic_apply(c, obs, b.actions, 1.0)
         return jnp.sum(b.weight * (q - target) ** 2) / norm, q
 
     (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(st.critic)
@@ -105,20 +107,33 @@ def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tup
     critic = jax.tree.map(lambda p, u: p - hp.critic_lr * u, st.critic, c_step)
 
     def actor_loss(a):
-        pre = mlp(a, b.obs * scale)  # tanh input: penalized so that the actor does not saturate
-        q = critic_apply(critic, b.obs, jnp.tanh(pre), scale)
+        pre = mlp(a, obs)  # tanh input: penalized so that the actor does not saturate
+        q = critic_apply(critic, obs, jnp.tanh(pre), 1.0)
         return -jnp.sum(b.weight * q) / norm + hp.preact_penalty * jnp.mean(pre**2)
 
     a_loss, a_grad = jax.value_and_grad(actor_loss)(st.actor)
     a_step, a_opt = _ADAM.update(a_grad, st.actor_opt)
     actor = jax.tree.map(lambda p, u: p - hp.actor_lr * u, st.actor, a_step)
     soft = lambda t, s: jax.tree.map(lambda x, y: (1.0 - hp.tau) * x + hp.tau * y, t, s)
-    new = st._replace(actor=actor, critic=critic, actor_target=soft(st.actor_target, actor),
-                      critic_target=soft(st.critic_target, critic), actor_opt=a_opt, critic_opt=c_opt,
-                      updates=st.updates + 1)
-    ok = _finite((c_loss, a_loss, actor, critic)) & ~st.diverged
-    new = jax.tree.map(lambda n, o: jnp.where(ok, n, o), new, st)
-    return new._replace(diverged=st.diverged | ~ok), jnp.stack([c_loss, a_loss, jnp.mean(q)])
+    finite = _finite((c_loss, a_loss, actor, critic))
+    apply = learn & finite & ~st.diverged
+    keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(apply, n, o), new, old)  # only the learned leaves
+    st = st._replace(actor=keep(actor, st.actor), critic=keep(critic, st.critic),
+                     actor_target=keep(soft(st.actor_target, actor), st.actor_target),
+                     critic_target=keep(soft(st.critic_target, critic), st.critic_target),
+                     actor_opt=keep(a_opt, st.actor_opt), critic_opt=keep(c_opt, st.critic_opt),
+                     updates=st.updates + apply, diverged=st.diverged | (learn & ~finite))
+    return st, jnp.where(learn, jnp.stack([c_loss, a_loss, jnp.mean(q)]), 0.0)
+
+
+def draw_batch(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> Batch:
+    """The batch an update with key samples from the replay memory."""
+    return sample(st.replay, key, cfg.batch_size, cfg.env.history, cfg.n_step, hp.gamma)
+
+
+def update(cfg: TrainConfig, hp: Hparams, st: AgentState, key: jax.Array) -> tuple[AgentState, jax.Array]:
+    """Sample a batch with key, then one gradient_step on it; returns (state, (critic_loss, actor_loss, q_mean))."""
+    return gradient_step(cfg, hp, st, draw_batch(cfg, hp, st, key), key)
 
 
 def collect(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple, jax.Array, jax.Array]:
@@ -148,15 +163,21 @@ def collect(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tupl
 
 
 def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple]:
-    """Step every environment once, store the step, then run updates_per_iter gradient updates."""
+    """Step every environment once, store the step, then run updates_per_iter gradient updates. Their batches are
+    drawn together before the first (the replay memory does not change between them), as update() would draw them."""
     st, stats, learn, k_upd = collect(cfg, hp, world, st)
+    if cfg.updates_per_iter == 0:
+        return st, (stats, jnp.zeros(3), learn)
+    keys = jax.random.split(k_upd, cfg.updates_per_iter)
+    batches = jax.vmap(lambda k: draw_batch(cfg, hp, st, k))(keys)
 
-    def one_update(s, k):
-        new, losses = update(cfg, hp, s, k)
-        return jax.tree.map(lambda n, o: jnp.where(learn, n, o), new, s), jnp.where(learn, losses, 0.0)
+    def step(j, carry):  # batch j read in place: as scan inputs, the batches would be transposed under the agents' vmap
+        s, loss_sum = carry
+        s, loss = gradient_step(cfg, hp, s, jax.tree.map(lambda x: x[j], batches), keys[j], learn)
+        return s, loss_sum + loss
 
-    st, losses = jax.lax.scan(one_update, st, jax.random.split(k_upd, cfg.updates_per_iter))
-    return st, (stats, losses.mean(0) if cfg.updates_per_iter else jnp.zeros(3), learn)
+    st, loss_sum = jax.lax.fori_loop(0, cfg.updates_per_iter, step, (st, jnp.zeros(3)))
+    return st, (stats, loss_sum / cfg.updates_per_iter, learn)
 
 
 def collect_and_sample(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState):
@@ -165,7 +186,7 @@ def collect_and_sample(cfg: TrainConfig, hp: Hparams, world: World, st: AgentSta
     with a leading (updates_per_iter,) axis)."""
     st, stats, learn, k_upd = collect(cfg, hp, world, st)
     keys = jax.random.split(k_upd, cfg.updates_per_iter)
-    batches = jax.vmap(lambda k: sample(st.replay, k, cfg.batch_size, cfg.env.history, cfg.n_step, hp.gamma))(keys)
+    batches = jax.vmap(lambda k: draw_batch(cfg, hp, st, k))(keys)
     noise = jax.vmap(lambda k: target_smoothing(hp, k, (cfg.batch_size, 2)))(keys)
     return st, stats, learn, batches, noise
 
