@@ -7,7 +7,7 @@ import pytest
 
 from autorl_nav.env.config import make_config
 from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
-from autorl_nav.train.ddpg import chunk, init_agent, iteration, target_smoothing, update
+from autorl_nav.train.ddpg import chunk, collect, init_agent, iteration, target_smoothing, update
 from autorl_nav.train.replay import Replay, _stack, init_replay, replay_bytes, sample
 from autorl_nav.policies.networks import critic_apply, obs_scale
 
@@ -35,6 +35,42 @@ def test_replay_rebuilds_the_stacked_observations_the_env_returned(room_world):
     assert np.array_equal(rebuilt, expect)
     b = sample(st.replay, jax.random.key(1), 256, cfg.env.history)
     assert float(b.weight.min()) == 0.0 and float(b.weight.max()) == 1.0  # autoreset steps are masked out
+
+
+def test_an_iteration_is_a_collect_then_its_updates_one_after_the_other(room_world):
+    # iteration() draws its updates' batches together; they must be those that update() draws with the same keys
+    cfg = _cfg(updates_per_iter=3, learning_starts=0)
+    hp = make_hparams("p2p")
+    st = init_agent(cfg, hp, room_world, jax.random.key(0))
+    warm = jax.jit(lambda s: iteration(cfg, hp, room_world, s)[0])
+    for _ in range(20):  # some transitions in the replay memory
+        st = warm(st)
+    got = warm(st)
+
+    @jax.jit
+    def by_hand(s):
+        s, _, learn, k_upd = collect(cfg, hp, room_world, s)
+        for k in jax.random.split(k_upd, cfg.updates_per_iter):
+            s = update(cfg, hp, s, k)[0]
+        return s
+
+    want = by_hand(st)
+    assert int(got.updates) == int(st.updates) + 3 == int(want.updates)
+    for a, b in zip(jax.tree.leaves((got.actor, got.critic_target, got.critic_opt)),
+                    jax.tree.leaves((want.actor, want.critic_target, want.critic_opt))):
+        assert np.allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-7)
+    assert not np.allclose(np.asarray(got.actor[0]["w"]), np.asarray(st.actor[0]["w"]))  # the updates did learn
+
+
+def test_no_update_before_learning_starts(room_world):
+    cfg = _cfg(updates_per_iter=2, learning_starts=10_000)
+    hp = make_hparams("p2p")
+    st = init_agent(cfg, hp, room_world, jax.random.key(0))
+    new, (_, losses, learn) = jax.jit(lambda s: iteration(cfg, hp, room_world, s))(st)
+    assert not bool(learn) and int(new.updates) == 0 and not bool(new.diverged)
+    assert np.array_equal(np.asarray(losses), np.zeros(3))
+    for a, b in zip(jax.tree.leaves((new.actor, new.critic, new.actor_opt)), jax.tree.leaves((st.actor, st.critic, st.actor_opt))):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_n_step_returns_stop_at_episode_ends_and_at_the_newest_step():
