@@ -49,7 +49,7 @@ def test_an_iteration_is_a_collect_then_its_updates_one_after_the_other(room_wor
 
     @jax.jit
     def by_hand(s):
-        s, _, learn, k_upd = collect(cfg, hp, room_world, s)
+        s, _, _, k_upd = collect(cfg, hp, room_world, s)
         for k in jax.random.split(k_upd, cfg.updates_per_iter):
             s = update(cfg, hp, s, k)[0]
         return s

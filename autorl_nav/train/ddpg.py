@@ -162,14 +162,20 @@ def collect(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tupl
     return st, stats, learn, k_upd
 
 
-def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple]:
-    """Step every environment once, store the step, then run updates_per_iter gradient updates. Their batches are
-    drawn together before the first (the replay memory does not change between them), as update() would draw them."""
+def collect_and_draw(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState):
+    """collect, then the (updates_per_iter,) update keys and the Batch each draws (leading axis updates_per_iter):
+    the replay memory does not change between an iteration's updates. Returns (state, stats, learn, keys, batches)."""
     st, stats, learn, k_upd = collect(cfg, hp, world, st)
+    keys = jax.random.split(k_upd, cfg.updates_per_iter)
+    return st, stats, learn, keys, jax.vmap(lambda k: draw_batch(cfg, hp, st, k))(keys)
+
+
+def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tuple[AgentState, tuple]:
+    """Step every environment once, store the step, then run updates_per_iter gradient updates on the batches
+    collect_and_draw drew together before the first (those update() would draw with the same keys)."""
+    st, stats, learn, keys, batches = collect_and_draw(cfg, hp, world, st)
     if cfg.updates_per_iter == 0:
         return st, (stats, jnp.zeros(3), learn)
-    keys = jax.random.split(k_upd, cfg.updates_per_iter)
-    batches = jax.vmap(lambda k: draw_batch(cfg, hp, st, k))(keys)
 
     def step(j, carry):  # batch j read in place: as scan inputs, the batches would be transposed under the agents' vmap
         s, loss_sum = carry
@@ -184,9 +190,7 @@ def collect_and_sample(cfg: TrainConfig, hp: Hparams, world: World, st: AgentSta
     """collect, then the updates_per_iter batches and target-action noises that iteration's updates would draw
     (same keys), for an update that runs outside JAX. Returns (state, stats, learn, Batch and (B, 2) noise, each
     with a leading (updates_per_iter,) axis)."""
-    st, stats, learn, k_upd = collect(cfg, hp, world, st)
-    keys = jax.random.split(k_upd, cfg.updates_per_iter)
-    batches = jax.vmap(lambda k: draw_batch(cfg, hp, st, k))(keys)
+    st, stats, learn, keys, batches = collect_and_draw(cfg, hp, world, st)
     noise = jax.vmap(lambda k: target_smoothing(hp, k, (cfg.batch_size, 2)))(keys)
     return st, stats, learn, batches, noise
 
