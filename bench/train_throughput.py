@@ -108,8 +108,9 @@ def prefill(st, cfg: TrainConfig):
     src = jnp.arange(cap) % n
     step = jnp.arange(cap)
     tile = lambda x: x[:, :, src]
+    mirrored = jnp.arange(rb.frames.shape[2]) % cap % n  # the frames' slots past cap mirror the first ones
     start = jnp.broadcast_to((step // EPISODE) * EPISODE, rb.start.shape)
-    replay = rb._replace(frames=tile(rb.frames), actions=tile(rb.actions), rewards=tile(rb.rewards),
+    replay = rb._replace(frames=rb.frames[:, :, mirrored], actions=tile(rb.actions), rewards=tile(rb.rewards),
                          terminated=jnp.zeros_like(rb.terminated), valid=jnp.ones_like(rb.valid),
                          start=start, count=jnp.full_like(rb.count, cap))
     return st._replace(replay=replay)

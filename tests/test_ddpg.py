@@ -19,8 +19,9 @@ def _cfg(**kw):
     return TrainConfig(env=make_config("p2p"), **{**TINY, **kw})
 
 
-def test_replay_rebuilds_the_stacked_observations_the_env_returned(room_world):
-    cfg = _cfg(learning_starts=10_000, updates_per_iter=0)
+@pytest.mark.parametrize("capacity", [1000, 9], ids=["fresh", "wrapped-3-times"])
+def test_replay_rebuilds_the_stacked_observations_the_env_returned(capacity, room_world):
+    cfg = _cfg(learning_starts=10_000, updates_per_iter=0, buffer_size=4 * capacity)
     hp = make_hparams("p2p", max_steps=7)  # short episodes: many resets inside the stored window
     st = init_agent(cfg, hp, room_world, jax.random.key(0))
     seen = []
@@ -28,10 +29,11 @@ def test_replay_rebuilds_the_stacked_observations_the_env_returned(room_world):
     for _ in range(30):
         seen.append(np.asarray(st.obs))
         st = step(st)
-    env_idx = jnp.repeat(jnp.arange(cfg.n_envs), 30)
-    steps = jnp.tile(jnp.arange(30), cfg.n_envs)
+    kept = np.arange(max(30 - capacity + cfg.env.history - 1, 0), 30)  # steps whose whole stack is still stored
+    env_idx = jnp.repeat(jnp.arange(cfg.n_envs), len(kept))
+    steps = jnp.tile(jnp.asarray(kept), cfg.n_envs)
     rebuilt = np.asarray(_stack(st.replay, env_idx, steps, cfg.env.history))
-    expect = np.stack(seen, 1).reshape(-1, cfg.env.obs_dim)
+    expect = np.stack(seen, 1)[:, kept].reshape(-1, cfg.env.obs_dim)
     assert np.array_equal(rebuilt, expect)
     b = sample(st.replay, jax.random.key(1), 256, cfg.env.history)
     assert float(b.weight.min()) == 0.0 and float(b.weight.max()) == 1.0  # autoreset steps are masked out
@@ -97,11 +99,18 @@ def test_n_step_returns_stop_at_episode_ends_and_at_the_newest_step():
     assert np.array_equal(one.next_obs[:, 0], steps + 1)
 
 
+def test_stacks_need_the_mirrored_frame_slots():
+    rb = init_replay(2, 10, 4)  # built for one-frame observations
+    with pytest.raises(ValueError, match="history=3"):
+        sample(rb._replace(count=jnp.int32(10)), jax.random.key(0), 8, history=3)
+
+
 def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb():
     frame_dim = make_config("p2p").frame_dim
-    per_agent = replay_bytes(n_envs=8, capacity=1_000_000 // 8, frame_dim=frame_dim)
+    history = make_config("p2p").history
+    per_agent = replay_bytes(n_envs=8, capacity=1_000_000 // 8, frame_dim=frame_dim, history=history)
     assert 16 * per_agent < 12e9
-    rb = jax.eval_shape(lambda: init_replay(8, 125_000, frame_dim))
+    rb = jax.eval_shape(lambda: init_replay(8, 125_000, frame_dim, history))
     actual = sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(rb))
     assert abs(actual - per_agent) <= 16  # replay_bytes counts what init_replay allocates
 

@@ -9,9 +9,10 @@ import jax.numpy as jnp
 
 
 class Replay(NamedTuple):
-    """Ring buffers, one per environment of an agent: E environments x C slots; step n lives in slot n % C."""
+    """Ring buffers, one per environment of an agent: E environments x C slots; step n lives in slot n % C. The frames
+    have history - 1 more slots, C + i mirroring slot i, so that every stack of history frames is one contiguous slice."""
 
-    frames: jax.Array  # (E, C, frame_dim) newest frame of the observation the action was taken from
+    frames: jax.Array  # (E, C + history - 1, frame_dim) newest frame of the observation the action was taken from
     actions: jax.Array  # (E, C, act_dim) normalized action in [-1, 1]
     rewards: jax.Array  # (E, C) shaped reward
     terminated: jax.Array  # (E, C) bool: the transition ended the episode (no bootstrap)
@@ -20,24 +21,28 @@ class Replay(NamedTuple):
     count: jax.Array  # () int32 steps written per environment
 
 
-def init_replay(n_envs: int, capacity: int, frame_dim: int, act_dim: int = 2) -> Replay:
-    """An empty replay memory."""
-    return Replay(frames=jnp.zeros((n_envs, capacity, frame_dim)), actions=jnp.zeros((n_envs, capacity, act_dim)),
+def init_replay(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2) -> Replay:
+    """An empty replay memory for observations of history frames."""
+    return Replay(frames=jnp.zeros((n_envs, capacity + history - 1, frame_dim)), actions=jnp.zeros((n_envs, capacity, act_dim)),
                   rewards=jnp.zeros((n_envs, capacity)), terminated=jnp.zeros((n_envs, capacity), bool),
                   valid=jnp.zeros((n_envs, capacity), bool), start=jnp.zeros((n_envs, capacity), jnp.int32),
                   count=jnp.int32(0))
 
 
-def replay_bytes(n_envs: int, capacity: int, frame_dim: int, act_dim: int = 2) -> int:
+def replay_bytes(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2) -> int:
     """Bytes of one agent's replay memory."""
-    return n_envs * capacity * (4 * frame_dim + 4 * act_dim + 4 + 1 + 1 + 4)
+    return n_envs * ((capacity + history - 1) * 4 * frame_dim + capacity * (4 * act_dim + 4 + 1 + 1 + 4))
 
 
 def add(rb: Replay, frame: jax.Array, action: jax.Array, reward: jax.Array, terminated: jax.Array,
         valid: jax.Array, start: jax.Array) -> Replay:
     """Write one step of every environment: (E, frame_dim), (E, act_dim), (E,), (E,), (E,), (E,)."""
-    i = rb.count % rb.frames.shape[1]
-    return Replay(frames=rb.frames.at[:, i].set(frame), actions=rb.actions.at[:, i].set(action),
+    cap, mirrors = rb.rewards.shape[1], rb.frames.shape[1] - rb.rewards.shape[1]
+    i = rb.count % cap
+    frames = rb.frames.at[:, i].set(frame)
+    if mirrors:  # static: slot i also lives at cap + i when i < mirrors (else this writes slot i again)
+        frames = frames.at[:, jnp.where(i < mirrors, cap + i, i)].set(frame)
+    return Replay(frames=frames, actions=rb.actions.at[:, i].set(action),
                   rewards=rb.rewards.at[:, i].set(reward), terminated=rb.terminated.at[:, i].set(terminated),
                   valid=rb.valid.at[:, i].set(valid), start=rb.start.at[:, i].set(start), count=rb.count + 1)
 
@@ -55,18 +60,27 @@ class Batch(NamedTuple):
 
 
 def _stack(rb: Replay, env: jax.Array, step: jax.Array, history: int) -> jax.Array:
-    """(B, history * frame_dim) observations ending at step numbers (B,), repeating their episode's first frame."""
-    cap = rb.frames.shape[1]
-    first = rb.start[env, step % cap]
-    steps = jnp.maximum(step[:, None] - jnp.arange(history - 1, -1, -1)[None], first[:, None])  # (B, history)
-    return rb.frames[env[:, None], steps % cap].reshape(step.shape[0], -1)
+    """(B, history * frame_dim) observations ending at step numbers (B,), repeating their episode's first frame.
+    Each is one contiguous slice of the frames (a row-wise gather costs about twice as much)."""
+    cap, frame_dim = rb.rewards.shape[1], rb.frames.shape[2]
+    if rb.frames.shape[1] < cap + history - 1:
+        raise ValueError(f"replay frames have {rb.frames.shape[1]} slots for capacity {cap}: stacks of {history} "
+                         f"need {history - 1} mirrored slots (init_replay(..., history={history}))")
+    oldest = step - (history - 1)  # (B,) step number of each stack's oldest frame
+    window = jax.vmap(lambda e, s: jax.lax.dynamic_slice(rb.frames, (e, s, 0), (1, history, frame_dim))[0])(
+        env, oldest % cap)  # (B, history, frame_dim)
+    first = rb.start[env, step % cap] - oldest  # (B,) position of the episode's first frame in the window
+    frames = [window[:, history - 1]]
+    for k in range(history - 2, -1, -1):  # positions before the first frame repeat it
+        frames.insert(0, jnp.where((first > k)[:, None], frames[0], window[:, k]))
+    return jnp.stack(frames, 1).reshape(step.shape[0], -1)
 
 
 def sample(rb: Replay, key: jax.Array, batch: int, history: int, n_step: int = 1, gamma: jax.Array | float = 1.0) -> Batch:
     """Uniform batch over the stored transitions whose next frame is stored and whose stack is still in memory.
     With n_step > 1, rewards are the discounted sum over up to n_step steps of the transition's episode (fewer where
     the episode ends or the memory's newest step comes first), next_obs the observation after them."""
-    n_envs, cap = rb.frames.shape[:2]
+    n_envs, cap = rb.rewards.shape
     lo = jnp.maximum(rb.count - cap + history - 1, 0)
     hi = rb.count - 1  # exclusive: step count - 1 has no next frame yet
     k_env, k_step = jax.random.split(key)
