@@ -9,8 +9,8 @@ import jax.numpy as jnp
 
 
 class Replay(NamedTuple):
-    """Ring buffers, one per environment of an agent: E environments x C slots; step n lives in slot n % C. The frames
-    have history - 1 more slots, C + i mirroring slot i, so that every stack of history frames is one contiguous slice."""
+    """Ring buffers, one per environment of an agent: E environments x C slots; step n lives in slot n % C.
+    The frames have history - 1 more slots, C + i mirroring slot i: every stack of history frames is one slice."""
 
     frames: jax.Array  # (E, C + history - 1, frame_dim) newest frame of the observation the action was taken from
     actions: jax.Array  # (E, C, act_dim) normalized action in [-1, 1]
@@ -23,10 +23,10 @@ class Replay(NamedTuple):
 
 def init_replay(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2) -> Replay:
     """An empty replay memory for observations of history frames."""
-    return Replay(frames=jnp.zeros((n_envs, capacity + history - 1, frame_dim)), actions=jnp.zeros((n_envs, capacity, act_dim)),
-                  rewards=jnp.zeros((n_envs, capacity)), terminated=jnp.zeros((n_envs, capacity), bool),
-                  valid=jnp.zeros((n_envs, capacity), bool), start=jnp.zeros((n_envs, capacity), jnp.int32),
-                  count=jnp.int32(0))
+    return Replay(frames=jnp.zeros((n_envs, capacity + history - 1, frame_dim)),
+                  actions=jnp.zeros((n_envs, capacity, act_dim)), rewards=jnp.zeros((n_envs, capacity)),
+                  terminated=jnp.zeros((n_envs, capacity), bool), valid=jnp.zeros((n_envs, capacity), bool),
+                  start=jnp.zeros((n_envs, capacity), jnp.int32), count=jnp.int32(0))
 
 
 def replay_bytes(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2) -> int:
