@@ -97,8 +97,9 @@ def sb3_success(model, cfg, params, world, scenarios, steps: int) -> float:
     return float(success.mean())
 
 
-def run_sb3(minutes: float, eval_every: int, widths: dict | None = None) -> dict:
-    """SB3 DDPG with the same networks, batch, update ratio and exploration, under the same wall-clock budget."""
+def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step: int = TrainConfig.n_step) -> dict:
+    """SB3 DDPG with the same networks, batch, update ratio, n-step returns and exploration, under the same
+    wall-clock budget."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import DDPG
@@ -116,7 +117,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None) -> dict
     half = (env.action_space.high - env.action_space.low) / 2
     model = DDPG("MlpPolicy", env, learning_rate=float(hp.critic_lr), batch_size=cfg.batch_size,
                  buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, gamma=float(hp.gamma),
-                 tau=float(hp.tau),
+                 tau=float(hp.tau), n_steps=n_step,
                  train_freq=cfg.n_envs // cfg.updates_per_iter, gradient_steps=1,
                  action_noise=NormalActionNoise(np.zeros(2), float(hp.explore_sigma) * half),
                  policy_kwargs={"net_arch": {"pi": list(cfg.actor_widths), "qf": [*cfg.critic_embed, *cfg.critic_joint]}},
@@ -129,7 +130,8 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None) -> dict
         points.append((round(e0 - t0 - spent_eval, 1), steps, sb3_success(model, cfg, params, eval_world, scenarios, 500)))
         spent_eval += time.perf_counter() - e0
         print(f"[sb3] {points[-1]}", file=sys.stderr, flush=True)
-    return {"method": "sb3-ddpg" + widths_suffix(widths), "seeds": 1, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
+    name = "sb3-ddpg" + widths_suffix(widths) + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
+    return {"method": name, "seeds": 1, "n_steps": n_step, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
 
 
 def plot(results: list[dict], out: Path) -> None:
@@ -167,7 +169,7 @@ def main() -> None:
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
     p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")
     p.add_argument("--n-step", type=int, default=TrainConfig.n_step,
-                   help="our n-step returns (default: TrainConfig's; 1: DDPG's one-step target)")
+                   help="n-step returns of both methods (default: TrainConfig's; 1: DDPG's one-step target)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
@@ -178,7 +180,7 @@ def main() -> None:
         results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
                            args.target_noise, args.n_step)
     if not args.no_sb3:
-        results.append(run_sb3(args.minutes, args.eval_every, widths))
+        results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step))
     for r in results:
         hit = first_time(r["points"], TARGET)
         print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,
