@@ -4,7 +4,7 @@ Prints one JSON line per method: held-out success against wall-clock time and en
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
 bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
-                                       [--target-noise 0.2] [--n-step 1]
+                                       [--target-noise 0.2] [--n-step 1] [--sb3-seed 1] [--sb3-threads 1]
 """
 
 from __future__ import annotations
@@ -97,9 +97,10 @@ def sb3_success(model, cfg, params, world, scenarios, steps: int) -> float:
     return float(success.mean())
 
 
-def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step: int = TrainConfig.n_step) -> dict:
+def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step: int = TrainConfig.n_step,
+            seed: int = 0, threads: int = 2) -> dict:
     """SB3 DDPG with the same networks, batch, update ratio, n-step returns and exploration, under the same
-    wall-clock budget."""
+    wall-clock budget; seed is SB3's, threads torch's intra-op threads."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import DDPG
@@ -107,7 +108,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
 
     import autorl_nav  # noqa: F401
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(threads)
     cfg = make_train_config("p2p", map=MAP, eval_episodes=100, **(widths or {}))
     hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
     params = hp.env
@@ -121,7 +122,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
                  train_freq=cfg.n_envs // cfg.updates_per_iter, gradient_steps=1,
                  action_noise=NormalActionNoise(np.zeros(2), float(hp.explore_sigma) * half),
                  policy_kwargs={"net_arch": {"pi": list(cfg.actor_widths), "qf": [*cfg.critic_embed, *cfg.critic_joint]}},
-                 seed=0, verbose=0)
+                 seed=seed, verbose=0)
     t0, spent_eval, points, steps = time.perf_counter(), 0.0, [], 0
     while time.perf_counter() - t0 - spent_eval < minutes * 60:
         model.learn(total_timesteps=eval_every, reset_num_timesteps=False)
@@ -131,7 +132,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
         spent_eval += time.perf_counter() - e0
         print(f"[sb3] {points[-1]}", file=sys.stderr, flush=True)
     name = "sb3-ddpg" + widths_suffix(widths) + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
-    return {"method": name, "seeds": 1, "n_steps": n_step, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
+    return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
 
 
 def plot(results: list[dict], out: Path) -> None:
@@ -170,6 +171,8 @@ def main() -> None:
     p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")
     p.add_argument("--n-step", type=int, default=TrainConfig.n_step,
                    help="n-step returns of both methods (default: TrainConfig's; 1: DDPG's one-step target)")
+    p.add_argument("--sb3-seed", type=int, default=0, help="SB3's seed")
+    p.add_argument("--sb3-threads", type=int, default=2, help="torch threads of SB3 (1 when two runs share the cores)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
@@ -180,7 +183,7 @@ def main() -> None:
         results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
                            args.target_noise, args.n_step)
     if not args.no_sb3:
-        results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step))
+        results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads))
     for r in results:
         hit = first_time(r["points"], TARGET)
         print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,
