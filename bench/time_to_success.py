@@ -132,7 +132,8 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
         spent_eval += time.perf_counter() - e0
         print(f"[sb3] {points[-1]}", file=sys.stderr, flush=True)
     name = "sb3-ddpg" + widths_suffix(widths) + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
-    return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "points": points, "eval_time_excluded_s": round(spent_eval, 1)}
+    return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "points": points,
+            "eval_time_excluded_s": round(spent_eval, 1)}
 
 
 def plot(results: list[dict], out: Path) -> None:
