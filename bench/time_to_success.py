@@ -5,6 +5,7 @@ paper's hand-tuned training figure (0.54), and the final success with its spread
 bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
                                        [--target-noise 0.2] [--n-step 1] [--sb3-seed 1] [--sb3-threads 1]
+                                       [--sb3-nets stock] [--sb3-envs 1] [--sb3-preact-penalty]
 """
 
 from __future__ import annotations
@@ -78,61 +79,66 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     return out
 
 
-def sb3_success(model, cfg, params, world, scenarios, steps: int) -> float:
-    """Success of an SB3 policy on our held-out scenarios under evaluation rules (all episodes in one batch)."""
+def sb3_success(model, cfg, params, world, scenarios, steps: int) -> dict:
+    """Success of an SB3 policy on our held-out scenarios under evaluation rules (all episodes in one batch), with
+    the fraction of episodes that ended in a collision and of steps whose action has a component at its bound."""
     env = NavEnv(cfg.env)
     strict = eval_params(params, steps)
     n = scenarios.pose.shape[0]
     keys = jax.random.split(jax.random.key(7), n)
     state, obs = jax.vmap(env.reset_to, in_axes=(0, None, None, 0))(keys, strict, world, scenarios)
     step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None, None)))
-    success, ended = np.zeros(n, bool), np.zeros(n, bool)
+    success, collided, ended = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
+    saturated, active = 0, 0
     for t in range(steps):
         action, _ = model.predict(np.asarray(obs), deterministic=True)
+        at_bound = (np.abs(model.policy.scale_action(action)) > 0.99).any(1)
+        saturated, active = saturated + int((at_bound & ~ended).sum()), active + int((~ended).sum())
         state, obs, r, te, tr, info = step(jax.random.split(jax.random.key(t), n), state, jnp.asarray(action), strict, world)
         success |= ~ended & np.asarray(info.success)
+        collided |= ~ended & np.asarray(info.collision)
         ended |= np.asarray(te | tr)
         if ended.all():
             break
-    return float(success.mean())
+    return {"success": float(success.mean()), "collided": float(collided.mean()),
+            "saturated_steps": round(saturated / max(active, 1), 3)}
 
 
 def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step: int = TrainConfig.n_step,
-            seed: int = 0, threads: int = 2) -> dict:
-    """SB3 DDPG with the same networks, batch, update ratio, n-step returns and exploration, under the same
-    wall-clock budget; seed is SB3's, threads torch's intra-op threads."""
+            seed: int = 0, threads: int = 2, nets: str = "ours", n_envs: int | None = None,
+            preact_penalty: bool = False) -> dict:
+    """SB3 DDPG set up as ours (bench/sb3_ddpg.py: nets "ours" or "stock", n_envs default ours, optionally our
+    tanh-input penalty) under the same wall-clock budget; seed is SB3's, threads torch's intra-op threads."""
     import gymnasium as gym
     import torch
-    from stable_baselines3 import DDPG
-    from stable_baselines3.common.noise import NormalActionNoise
 
     import autorl_nav  # noqa: F401
+    from sb3_ddpg import sb3_ddpg
 
     torch.set_num_threads(threads)
-    cfg = make_train_config("p2p", map=MAP, eval_episodes=100, **(widths or {}))
+    cfg = make_train_config("p2p", map=MAP, eval_episodes=100, n_step=n_step, **(widths or {}))
     hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
     params = hp.env
     world, eval_world = worlds(cfg)
     scenarios = eval_scenarios(cfg, params, eval_world)
-    env = gym.make("autorl_nav/P2P-v0", map=MAP)
-    half = (env.action_space.high - env.action_space.low) / 2
-    model = DDPG("MlpPolicy", env, learning_rate=float(hp.critic_lr), batch_size=cfg.batch_size,
-                 buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, gamma=float(hp.gamma),
-                 tau=float(hp.tau), n_steps=n_step,
-                 train_freq=cfg.n_envs // cfg.updates_per_iter, gradient_steps=1,
-                 action_noise=NormalActionNoise(np.zeros(2), float(hp.explore_sigma) * half),
-                 policy_kwargs={"net_arch": {"pi": list(cfg.actor_widths), "qf": [*cfg.critic_embed, *cfg.critic_joint]}},
-                 seed=seed, verbose=0)
-    t0, spent_eval, points, steps = time.perf_counter(), 0.0, [], 0
+    model = sb3_ddpg(cfg, hp, lambda: gym.make("autorl_nav/P2P-v0", map=MAP), n_envs, nets, seed, preact_penalty)
+    n_envs = model.n_envs
+    t0, spent_eval, points, diagnostics = time.perf_counter(), 0.0, [], []
     while time.perf_counter() - t0 - spent_eval < minutes * 60:
         model.learn(total_timesteps=eval_every, reset_num_timesteps=False)
-        steps += eval_every
         e0 = time.perf_counter()
-        points.append((round(e0 - t0 - spent_eval, 1), steps, sb3_success(model, cfg, params, eval_world, scenarios, 500)))
+        diagnostics.append(sb3_success(model, cfg, params, eval_world, scenarios, 500))
+        points.append((round(e0 - t0 - spent_eval, 1), model.num_timesteps, diagnostics[-1]["success"]))
         spent_eval += time.perf_counter() - e0
-        print(f"[sb3] {points[-1]}", file=sys.stderr, flush=True)
-    name = "sb3-ddpg" + widths_suffix(widths) + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
-    return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "points": points,
+        print(f"[sb3] {points[-1]} {diagnostics[-1]}", file=sys.stderr, flush=True)
+    name = ("sb3-ddpg" + ("" if nets == "ours" else "-stock-nets") + ("-preact-penalty" if preact_penalty else "")
+            + widths_suffix(widths)
+            + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
+            + (f"-envs{n_envs}" if n_envs != cfg.n_envs else ""))
+    return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "nets": nets, "n_envs": n_envs,
+            "preact_penalty": float(hp.preact_penalty) * preact_penalty,
+            "points": points, "collided": [d["collided"] for d in diagnostics],
+            "saturated_steps": [d["saturated_steps"] for d in diagnostics],
             "eval_time_excluded_s": round(spent_eval, 1)}
 
 
@@ -174,6 +180,10 @@ def main() -> None:
                    help="n-step returns of both methods (default: TrainConfig's; 1: DDPG's one-step target)")
     p.add_argument("--sb3-seed", type=int, default=0, help="SB3's seed")
     p.add_argument("--sb3-threads", type=int, default=2, help="torch threads of SB3 (1 when two runs share the cores)")
+    p.add_argument("--sb3-nets", choices=("ours", "stock"), default="ours",
+                   help="SB3's networks: ours (bench/sb3_ddpg.py) or its MlpPolicy of the same widths")
+    p.add_argument("--sb3-envs", type=int, help="SB3's parallel environments (default: ours, TrainConfig.n_envs)")
+    p.add_argument("--sb3-preact-penalty", action="store_true", help="give SB3 our tanh-input penalty (a diagnosis)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
@@ -184,7 +194,8 @@ def main() -> None:
         results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
                            args.target_noise, args.n_step)
     if not args.no_sb3:
-        results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads))
+        results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads,
+                               args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty))
     for r in results:
         hit = first_time(r["points"], TARGET)
         print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,

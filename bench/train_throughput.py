@@ -35,7 +35,7 @@ BACKENDS = ("jax", "torch")  # TrainConfig.update_backend
 ITERS_PER_CALL = 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200 updates per agent
 REPEATS = 5  # timed calls per population and buffer state
 GEMM_N, GEMM_REPEATS = 2048, 10
-SB3_WARMUP, SB3_STEPS, SB3_REPEATS = 500, 500, 3  # env steps: untimed, then timed blocks per torch thread count
+SB3_WARMUP, SB3_STEPS, SB3_REPEATS = 1000, 1000, 3  # env steps: untimed, then timed blocks per torch thread count
 SB3_THREADS = (2, 1)  # torch intra-op threads, blocks alternate; 2 threads collapse when another process holds a core
 EPISODE = 100  # steps per synthetic episode in the pre-filled replay (sets `start`, the episode's first step)
 
@@ -154,20 +154,12 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
 
 
 def bench_sb3(cfg: TrainConfig) -> dict:
-    """Env steps per second of single-process SB3 DDPG on our Gymnasium env, the same update ratio and batch."""
-    from stable_baselines3 import DDPG
-    from stable_baselines3.common.noise import NormalActionNoise
+    """Env steps per second of single-process SB3 DDPG set up as ours (bench/sb3_ddpg.py: our networks, n_envs,
+    update ratio and batch) on our Gymnasium env."""
+    from sb3_ddpg import sb3_ddpg
 
     torch.set_num_threads(SB3_THREADS[0])
-    env = gym.make("autorl_nav/P2P-v0", map=MAP)
-    train_freq = cfg.n_envs // cfg.updates_per_iter  # one gradient step every 4 env steps, as ours (2 per 8)
-    assert train_freq * cfg.updates_per_iter == cfg.n_envs, "update ratio must be 1 / integer for SB3"
-    half = (env.action_space.high - env.action_space.low) / 2
-    model = DDPG("MlpPolicy", env, learning_starts=0, batch_size=cfg.batch_size, buffer_size=cfg.buffer_size,
-                 train_freq=(train_freq, "step"), gradient_steps=1, device="cpu", seed=0, verbose=0,
-                 action_noise=NormalActionNoise(np.zeros(2), 0.2 * half),
-                 policy_kwargs=dict(net_arch=dict(pi=list(cfg.actor_widths),
-                                                  qf=[*cfg.critic_embed, *cfg.critic_joint])))
+    model = sb3_ddpg(cfg, make_hparams("p2p"), lambda: gym.make("autorl_nav/P2P-v0", map=MAP))
     model.learn(SB3_WARMUP)
     ts = {n: [] for n in SB3_THREADS}
     for _ in range(SB3_REPEATS):
@@ -177,6 +169,7 @@ def bench_sb3(cfg: TrainConfig) -> dict:
             model.learn(SB3_STEPS, reset_num_timesteps=False)
             ts[n].append(time.perf_counter() - t)
     torch.set_num_threads(SB3_THREADS[0])
+    env = gym.make("autorl_nav/P2P-v0", map=MAP)
     env.reset(seed=0)  # the environment alone, through the same wrappers, random actions
     t = time.perf_counter()
     for _ in range(SB3_STEPS):
@@ -184,14 +177,15 @@ def bench_sb3(cfg: TrainConfig) -> dict:
         if term or trunc:
             env.reset()
     env_only = SB3_STEPS / (time.perf_counter() - t)
-    log(f"SB3 DDPG: train_freq {train_freq}, gradient_steps 1; blocks of {SB3_STEPS} steps "
+    log(f"SB3 DDPG: {model.n_envs} envs, {model.gradient_steps} gradient steps per vector step; "
+        f"blocks of {SB3_STEPS} steps "
         + "; ".join(f"{n} torch threads {[round(x, 2) for x in v]} s" for n, v in ts.items())
         + f"; env alone {env_only:.0f} steps/s")
     best = {n: SB3_STEPS / min(v) for n, v in ts.items()}
     n_best = max(best, key=best.get)
     out = dict(sb3_env_steps_per_s=best[n_best], sb3_torch_threads=n_best,
                sb3_env_steps_per_s_median=SB3_STEPS / statistics.median(ts[n_best]),
-               sb3_train_freq=train_freq, gym_env_alone_steps_per_s=env_only)
+               sb3_n_envs=model.n_envs, sb3_gradient_steps=model.gradient_steps, gym_env_alone_steps_per_s=env_only)
     out.update({f"sb3_env_steps_per_s_torch_threads_{n}": v for n, v in best.items()})
     return out
 
@@ -231,7 +225,8 @@ def main() -> None:
                 "sb3_torch_threads": sb3["sb3_torch_threads"],
                 **{k: sig(v) for k, v in sb3.items() if k.startswith("sb3_env_steps_per_s_torch")},
                 "updates_per_iter": cfg.updates_per_iter, "n_envs": cfg.n_envs, "batch": cfg.batch_size,
-                "sb3_train_freq": sb3["sb3_train_freq"], "buffer_size": cfg.buffer_size, "compile_s": sig(o["compile_s"]),
+                "sb3_n_envs": sb3["sb3_n_envs"], "sb3_gradient_steps": sb3["sb3_gradient_steps"],
+                "buffer_size": cfg.buffer_size, "compile_s": sig(o["compile_s"]),
                 "jax_version": jax.__version__, "torch_version": torch.__version__, "cpu_count": os.cpu_count(),
                 "load_avg_1m_at_start": sig(load)}
         print(json.dumps(line), flush=True)
