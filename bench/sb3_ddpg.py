@@ -20,10 +20,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
-from autorl_nav.policies.networks import obs_scale
+from autorl_nav.policies.networks import FINAL_SCALE, obs_scale
 from autorl_nav.train.config import Hparams, TrainConfig
-
-FINAL_SCALE = 3e-3  # the output layers' init bound, as init_mlp's final_scale
 
 
 class ScaledObs(BaseFeaturesExtractor):

@@ -13,9 +13,11 @@ Params = list  # [{"w": (n_in, n_out), "b": (n_out,)}, ...]
 
 
 BIAS_INITS = ("fan_in", "zero")
+FINAL_SCALE = 3e-3  # init bound of the output layers' weights and biases (the DDPG paper's)
 
 
-def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = 3e-3, bias_init: str = "fan_in") -> Params:
+def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = FINAL_SCALE,
+             bias_init: str = "fan_in") -> Params:
     """Layers for sizes (n_in, h1, ..., n_out): weights uniform +-1/sqrt(fan-in); the other biases the same
     ("fan_in", the DDPG paper) or 0 ("zero", TF-Agents, the AutoRL paper's library); the last layer's weights
     and biases uniform +-final_scale."""
