@@ -261,3 +261,19 @@ def test_zero_hidden_biases_keep_the_pf_critics_one_unit_layer_alive_at_init():
         dead[bias_init] = [s for s, c in enumerate(critics) if _dead_joint_unit(c, obs, action, scale)]
     assert 0 in dead["fan_in"] and len(dead["fan_in"]) >= 4
     assert dead["zero"] == []
+
+
+@pytest.mark.parametrize("embed", [(50, 20), ()], ids=["embedding", "action-at-input"])
+def test_the_features_first_networks_compute_the_batch_major_ones(embed):
+    """The update's features-first actor and critic give mlp's and critic_apply's outputs (float32 rounding)."""
+    from autorl_nav.policies.networks import critic_features_first, init_actor, init_critic, mlp, mlp_features_first
+
+    obs = jax.random.normal(jax.random.key(0), (256, 198))
+    action = jax.random.uniform(jax.random.key(1), (256, 2), minval=-1.0, maxval=1.0)
+    actor = init_actor(jax.random.key(2), 198, (50, 20, 10))
+    critic = init_critic(jax.random.key(3), 198, embed, (10, 10), bias_init="zero")
+    critic["joint"][-1]["w"] = critic["joint"][-1]["w"] * 1000.0  # output weights of order 1, so Q is not ~0
+    np.testing.assert_allclose(mlp_features_first(actor, obs.T), mlp(actor, obs).T, rtol=1e-5, atol=1e-5)
+    q = critic_apply(critic, obs, action, 1.0)
+    assert float(jnp.std(q)) > 0.05
+    np.testing.assert_allclose(critic_features_first(critic, obs.T, action.T), q, rtol=1e-5, atol=1e-5)

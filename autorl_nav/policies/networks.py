@@ -40,6 +40,14 @@ def mlp(layers: Params, x: jax.Array) -> jax.Array:
     return x @ layers[-1]["w"] + layers[-1]["b"]
 
 
+def mlp_features_first(layers: Params, xt: jax.Array) -> jax.Array:
+    """(n_out, B) = mlp(layers, xt.T).T for (n_in, B) inputs: the same layers with the features first, the layout
+    in which XLA's CPU matmuls run the paper's narrow layers fastest (the training update uses it)."""
+    for layer in layers[:-1]:
+        xt = jax.nn.relu(jnp.einsum("io,ib->ob", layer["w"], xt) + layer["b"][:, None])
+    return jnp.einsum("io,ib->ob", layers[-1]["w"], xt) + layers[-1]["b"][:, None]
+
+
 def obs_scale(cfg: EnvConfig) -> np.ndarray:
     """(obs_dim,) input scaling: lidar / max_range, target distance / 10 m, bearing / pi."""
     goal = np.tile([0.1, 1.0 / np.pi], cfg.goal_dim // 2)
@@ -72,6 +80,13 @@ def critic_apply(params: dict, obs: jax.Array, action: jax.Array, scale: jax.Arr
     """(...,) Q for scaled observations and normalized actions."""
     h = jax.nn.relu(mlp(params["embed"], obs * scale)) if params["embed"] else obs * scale
     return mlp(params["joint"], jnp.concatenate([h, action], -1))[..., 0]
+
+
+def critic_features_first(params: dict, obs_t: jax.Array, action_t: jax.Array) -> jax.Array:
+    """(B,) Q = critic_apply(params, obs_t.T, action_t.T, 1.0) for (obs_dim, B) scaled observations and (act_dim, B)
+    normalized actions, computed with the features first (mlp_features_first)."""
+    h = jax.nn.relu(mlp_features_first(params["embed"], obs_t)) if params["embed"] else obs_t
+    return mlp_features_first(params["joint"], jnp.concatenate([h, action_t], 0))[0]
 
 
 def to_env_action(u: jax.Array, low: jax.Array, high: jax.Array) -> jax.Array:

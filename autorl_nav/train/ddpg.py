@@ -10,7 +10,8 @@ import optax
 
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.state import EnvState
-from autorl_nav.policies.networks import actor_apply, critic_apply, init_actor, init_critic, mlp, obs_scale, to_env_action
+from autorl_nav.policies.networks import (actor_apply, critic_features_first, init_actor, init_critic, mlp_features_first,
+                                         obs_scale, to_env_action)
 from autorl_nav.sim.grid import World
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.replay import Batch, Replay, add, init_replay, sample
@@ -92,14 +93,14 @@ def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: 
     when hp.target_noise > 0 (noise from key); applied where learn, and where losses and parameters stay finite
     (else the agent is marked diverged). Returns (state, (critic_loss, actor_loss, q_mean), zeros unless learn)."""
     scale = jnp.asarray(obs_scale(cfg.env))
-    obs, next_obs = b.obs * scale, b.next_obs * scale  # scaled once; the networks below get scale 1
+    obs, next_obs = (b.obs * scale).T, (b.next_obs * scale).T  # (obs_dim, B), scaled once: features first
     norm = jnp.maximum(b.weight.sum(), 1.0)
-    next_a = actor_apply(st.actor_target, next_obs, 1.0) + target_smoothing(hp, key, (cfg.batch_size, 2))
-    next_q = critic_apply(st.critic_target, next_obs, jnp.clip(next_a, -1.0, 1.0), 1.0)
+    next_a = jnp.tanh(mlp_features_first(st.actor_target, next_obs)) + target_smoothing(hp, key, (cfg.batch_size, 2)).T
+    next_q = critic_features_first(st.critic_target, next_obs, jnp.clip(next_a, -1.0, 1.0))
     target = jax.lax.stop_gradient(b.rewards + bootstrap_discount(cfg, hp, b) * next_q)
 
     def critic_loss(c):
-        q = critic_apply(c, obs, b.actions, 1.0)
+        q = critic_features_first(c, obs, b.actions.T)
         return jnp.sum(b.weight * (q - target) ** 2) / norm, q
 
     (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(st.critic)
@@ -107,8 +108,8 @@ def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: 
     critic = jax.tree.map(lambda p, u: p - hp.critic_lr * u, st.critic, c_step)
 
     def actor_loss(a):
-        pre = mlp(a, obs)  # tanh input: penalized so that the actor does not saturate
-        q = critic_apply(critic, obs, jnp.tanh(pre), 1.0)
+        pre = mlp_features_first(a, obs)  # (2, B) tanh input: penalized so that the actor does not saturate
+        q = critic_features_first(critic, obs, jnp.tanh(pre))
         return -jnp.sum(b.weight * q) / norm + hp.preact_penalty * jnp.mean(pre**2)
 
     a_loss, a_grad = jax.value_and_grad(actor_loss)(st.actor)
