@@ -3,7 +3,7 @@ activations, as networks.mlp) and features first ((n_in, B), as networks.mlp_fea
 prints one JSON line per product.
 
 Run from the repository root: taskset -c 0 python bench/matmul_layout.py   (one core, as each device of a split
-population runs; ~20 s)
+population runs; ~30 s)
 """
 
 from __future__ import annotations
@@ -20,17 +20,17 @@ CALLS, REPEATS = 200, 5
 GEMM_N = 2048
 
 
-def best_seconds(fn, *args) -> float:
-    """Best mean seconds per call of the jitted fn over REPEATS blocks of CALLS calls."""
+def best_seconds(fn, *args, calls: int = CALLS) -> float:
+    """Best mean seconds per call of the jitted fn over REPEATS blocks of calls calls."""
     fn = jax.jit(fn)
     jax.block_until_ready(fn(*args))
     best = float("inf")
     for _ in range(REPEATS):
         t = time.perf_counter()
-        for _ in range(CALLS):
+        for _ in range(calls):
             out = fn(*args)
         jax.block_until_ready(out)
-        best = min(best, (time.perf_counter() - t) / CALLS)
+        best = min(best, (time.perf_counter() - t) / calls)
     return best
 
 
@@ -49,7 +49,7 @@ def main() -> None:
     }
     flops = 2 * AGENTS * BATCH * N_IN * N_OUT
     a = jax.random.normal(k[0], (GEMM_N, GEMM_N))
-    gemm = 2 * GEMM_N**3 / best_seconds(jnp.matmul, a, a) / 1e9
+    gemm = 2 * GEMM_N**3 / best_seconds(jnp.matmul, a, a, calls=5) / 1e9
     for name, (fn, args) in products.items():
         s = best_seconds(fn, *args)
         print(json.dumps({"product": name, "agents": AGENTS, "shape": [BATCH, N_IN, N_OUT], "us": round(s * 1e6, 1),
