@@ -38,7 +38,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
-                            update_backend=args.backend, bias_init=args.bias_init,
+                            replay_dtype=args.replay_dtype, update_backend=args.backend, bias_init=args.bias_init,
                             **({} if args.n_step is None else {"n_step": args.n_step}), **parse_widths(args.widths))
     _warn(one_unit_warning(cfg))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
@@ -233,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=int, default=0, help="first seed")
     tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
     tr.add_argument("--buffer-size", type=int, default=200_000, help="replay transitions per agent")
+    tr.add_argument("--replay-dtype", choices=("float32", "float16"), default="float32",
+                    help="how the replay memory stores observation frames (float16: half the memory, rounded to 11 bits)")
     tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")
     tr.add_argument("--eval-episodes", type=int, default=64, help="held-out episodes per evaluation")
     tr.add_argument("--widths", metavar="A0,A1,A2/E0,E1/J0,J1",

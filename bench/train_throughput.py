@@ -1,7 +1,7 @@
 """DDPG training throughput of the vmapped population trainer vs Stable-Baselines3 DDPG on the same env and networks;
-prints one JSON line per population size K.
+prints one JSON line per population size K, backend and replay frame dtype (RUNS).
 
-Run from the repository root: python bench/train_throughput.py   (progress goes to stderr; ~4 min on 2 CPU cores)
+Run from the repository root: python bench/train_throughput.py   (progress goes to stderr; ~5 min on 2 CPU cores)
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from autorl_nav.train.devices import spread, use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import _init, agent_sharding, run_chunk, worlds  # noqa: E402
 
 MAP = "train_gdc3_wing"
-POPULATIONS = (1, 16)
-BACKENDS = ("jax", "torch")  # TrainConfig.update_backend
+RUNS = (("jax", "float32", 1), ("jax", "float32", 16), ("jax", "float16", 16),  # TrainConfig.update_backend,
+        ("torch", "float32", 1), ("torch", "float32", 16))                     # replay_dtype, population size
 ITERS_PER_CALL = 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200 updates per agent
 REPEATS = 5  # timed calls per population and buffer state
 GEMM_N, GEMM_REPEATS = 2048, 10
@@ -144,7 +144,7 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     failed = int(np.asarray(st.diverged).sum())
     per_call_steps = k * ITERS_PER_CALL * cfg.n_envs
     per_call_updates = k * ITERS_PER_CALL * cfg.updates_per_iter
-    log(f"{cfg.update_backend} K={k}: compile+first call {compile_s:.1f} s; fresh-buffer calls {[round(x, 2) for x in fresh]} s; "
+    log(f"{cfg.update_backend} {cfg.replay_dtype} K={k}: compile+first call {compile_s:.1f} s; fresh-buffer calls {[round(x, 2) for x in fresh]} s; "
         f"full-buffer calls {[round(x, 2) for x in full]} s; diverged agents {failed}")
     return dict(env_steps_per_s=per_call_steps / min(full), updates_per_s=per_call_updates / min(full),
                 env_steps_per_s_median=per_call_steps / statistics.median(full),
@@ -203,15 +203,15 @@ def main() -> None:
     gemm = gemm_gflops()
     log(f"FLOPs per update: analytic {flops / 1e6:.2f} M, XLA cost analysis {flops_xla / 1e6:.2f} M; "
         f"GEMM jax {gemm['jax']:.0f}, torch {gemm['torch']:.0f} GFLOP/s")
-    ours = {(b, k): bench_ours(k, dataclasses.replace(cfg, update_backend=b), world)
-            for b in BACKENDS for k in POPULATIONS}
+    ours = {(b, d, k): bench_ours(k, dataclasses.replace(cfg, update_backend=b, replay_dtype=d), world)
+            for b, d, k in RUNS}
     sb3 = bench_sb3(cfg)
     again = gemm_gflops()  # the machine is shared: keep the best GEMM of the two sittings
     gemm = {n: max(gemm[n], again[n]) for n in gemm}
     peak = max(gemm.values())
-    for b, k in ours:
-        o = ours[b, k]
-        line = {"population": k, "update_backend": b, "cpu_devices": devices, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
+    for b, d, k in ours:
+        o = ours[b, d, k]
+        line = {"population": k, "update_backend": b, "replay_dtype": d, "cpu_devices": devices, "env_steps_per_s": sig(o["env_steps_per_s"]), "updates_per_s": sig(o["updates_per_s"]),
                 "flops_per_update": flops, "gemm_gflops": sig(peak), "mfu": sig(flops * o["updates_per_s"] / (peak * 1e9)),
                 "sb3_env_steps_per_s": sig(sb3["sb3_env_steps_per_s"]),
                 "ratio_vs_sb3": sig(o["env_steps_per_s"] / sb3["sb3_env_steps_per_s"]),

@@ -90,7 +90,7 @@ def full_update(flags: str) -> float:
         "hp = stack_hparams([make_hparams('p2p')] * K)\n"
         "st = jax.jit(jax.vmap(lambda h, k: init_agent(cfg, h, world, k)))(hp, jax.random.split(jax.random.key(0), K))\n"
         "rb = st.replay\n"
-        "st = st._replace(replay=rb._replace(frames=jax.random.uniform(jax.random.key(1), rb.frames.shape),\n"
+        "st = st._replace(replay=rb._replace(frames=jax.random.uniform(jax.random.key(1), rb.frames.shape).astype(rb.frames.dtype),\n"
         "    count=jnp.full_like(rb.count, rb.frames.shape[2]), valid=jnp.ones_like(rb.valid)))\n"
         "step = jax.vmap(lambda h, s, k: update(cfg, h, s, k)[0])\n"
         "run = jax.jit(lambda hp, st: jax.lax.scan(lambda s, k: (step(hp, s, jax.random.split(k, K)), None), st,\n"

@@ -76,12 +76,12 @@ def test_train_with_the_torch_backend_writes_a_run_directory(tmp_path):
     out = tmp_path / "run"
     args = ["train", "--map", str(tmp_path / "office.yaml"), "--steps", "6000", "--seeds", "2", "--backend", "torch",
             "--eval-every", "6000", "--eval-episodes", "4", "--buffer-size", "8000", "--widths", "24,12,8/20,10/8,4",
-            "--n-step", "2", "--out", str(out)]
+            "--n-step", "2", "--replay-dtype", "float16", "--out", str(out)]
     assert main(args) == 0  # 3 chunks of 2,000 steps; updates start at 5,000 steps
     summary = json.loads((out / "summary.json").read_text())
     assert summary["env_steps_per_agent"] == 6000 and summary["failed"] == [False, False]
     train_cfg = json.loads((out / "config.json").read_text())["train"]
-    assert train_cfg["update_backend"] == "torch" and train_cfg["n_step"] == 2
+    assert train_cfg["update_backend"] == "torch" and train_cfg["n_step"] == 2 and train_cfg["replay_dtype"] == "float16"
     assert (train_cfg["actor_widths"], train_cfg["critic_embed"], train_cfg["critic_joint"]) == ([24, 12, 8], [20, 10], [8, 4])
     assert (out / "policies" / "agent_1_best.npz").exists()
     from autorl_nav.train.checkpoint import read_meta

@@ -8,7 +8,7 @@ import pytest
 from autorl_nav.env.config import make_config
 from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
 from autorl_nav.train.ddpg import chunk, collect, init_agent, iteration, target_smoothing, update
-from autorl_nav.train.replay import Replay, _stack, init_replay, replay_bytes, sample
+from autorl_nav.train.replay import Replay, _stack, add, init_replay, replay_bytes, sample
 from autorl_nav.policies.networks import critic_apply, obs_scale
 
 TINY = dict(n_envs=4, buffer_size=4_000, batch_size=64, updates_per_iter=1, learning_starts=64, total_steps=4_000,
@@ -19,9 +19,10 @@ def _cfg(**kw):
     return TrainConfig(env=make_config("p2p"), **{**TINY, **kw})
 
 
+@pytest.mark.parametrize("dtype", ["float16", "float32"])
 @pytest.mark.parametrize("capacity", [1000, 9], ids=["fresh", "wrapped-3-times"])
-def test_replay_rebuilds_the_stacked_observations_the_env_returned(capacity, room_world):
-    cfg = _cfg(learning_starts=10_000, updates_per_iter=0, buffer_size=4 * capacity)
+def test_replay_rebuilds_the_stacked_observations_the_env_returned(capacity, dtype, room_world):
+    cfg = _cfg(learning_starts=10_000, updates_per_iter=0, buffer_size=4 * capacity, replay_dtype=dtype)
     hp = make_hparams("p2p", max_steps=7)  # short episodes: many resets inside the stored window
     st = init_agent(cfg, hp, room_world, jax.random.key(0))
     seen = []
@@ -34,7 +35,7 @@ def test_replay_rebuilds_the_stacked_observations_the_env_returned(capacity, roo
     steps = jnp.tile(jnp.asarray(kept), cfg.n_envs)
     rebuilt = np.asarray(_stack(st.replay, env_idx, steps, cfg.env.history))
     expect = np.stack(seen, 1)[:, kept].reshape(-1, cfg.env.obs_dim)
-    assert np.array_equal(rebuilt, expect)
+    assert rebuilt.dtype == np.float32 and np.array_equal(rebuilt, expect.astype(dtype).astype(np.float32))
     b = sample(st.replay, jax.random.key(1), 256, cfg.env.history)
     assert float(b.weight.min()) == 0.0 and float(b.weight.max()) == 1.0  # autoreset steps are masked out
 
@@ -105,14 +106,36 @@ def test_stacks_need_the_mirrored_frame_slots():
         sample(rb._replace(count=jnp.int32(10)), jax.random.key(0), 8, history=3)
 
 
-def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb():
+@pytest.mark.parametrize("frame_dtype", ["float16", "float32"])
+def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb(frame_dtype):
     frame_dim = make_config("p2p").frame_dim
     history = make_config("p2p").history
-    per_agent = replay_bytes(n_envs=8, capacity=1_000_000 // 8, frame_dim=frame_dim, history=history)
+    per_agent = replay_bytes(8, 1_000_000 // 8, frame_dim, history, frame_dtype=frame_dtype)
     assert 16 * per_agent < 12e9
-    rb = jax.eval_shape(lambda: init_replay(8, 125_000, frame_dim, history))
+    rb = jax.eval_shape(lambda: init_replay(8, 125_000, frame_dim, history, frame_dtype=frame_dtype))
     actual = sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(rb))
     assert abs(actual - per_agent) <= 16  # replay_bytes counts what init_replay allocates
+    assert rb.frames.dtype == frame_dtype
+
+
+def test_an_unknown_replay_dtype_is_refused_naming_the_field():
+    with pytest.raises(ValueError, match="TrainConfig.replay_dtype out of range: 'bfloat16'"):
+        _cfg(replay_dtype="bfloat16")
+
+
+def test_a_float16_replay_returns_float32_batches_of_the_frames_rounded_to_11_bits():
+    frames = jax.random.uniform(jax.random.key(0), (2, 40, 5), minval=0.0, maxval=30.0)  # ranges and distances [m]
+    rb = init_replay(2, 40, 5, history=3, frame_dtype="float16")
+    for t in range(40):
+        rb = add(rb, frames[:, t], jnp.zeros((2, 2)), jnp.zeros(2), jnp.zeros(2, bool), jnp.ones(2, bool),
+                 jnp.zeros(2, jnp.int32))
+    b = sample(rb, jax.random.key(1), 64, history=3)
+    assert b.obs.dtype == b.next_obs.dtype == jnp.float32
+    want = np.asarray(frames).astype(np.float16).astype(np.float32)  # (E, T, 5)
+    got = np.asarray(b.obs).reshape(64, 3, 5)[:, -1]  # each observation's newest frame
+    rows = want.reshape(-1, 5)
+    assert all(np.any(np.all(rows == g, axis=1)) for g in got)  # exactly some stored frame, rounded to float16
+    assert np.max(np.abs(want - np.asarray(frames)) / np.asarray(frames)) <= 2.0**-11
 
 
 def _probe_state(cfg, hp, world, frames, rewards, terminated, valid, start):

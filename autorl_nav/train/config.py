@@ -16,6 +16,7 @@ PAPER_WIDTHS = {
     "pf": dict(actor_widths=(323, 47, 560), critic_embed=(522, 41), critic_joint=(62, 1)),
 }
 UPDATE_BACKENDS = ("jax", "torch")
+REPLAY_DTYPES = ("float16", "float32")
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class TrainConfig:
     critic_joint: tuple[int, ...] = (10, 10)  # layers after the action joins
     n_envs: int = 8  # parallel environments per agent
     buffer_size: int = 200_000  # replay transitions per agent
+    replay_dtype: str = "float32"  # stored frames: float32, or float16 (half the bytes; relative rounding <= 2**-11)
     batch_size: int = 256
     updates_per_iter: int = 2  # gradient updates per iteration of n_envs env steps (UTD = this / n_envs)
     n_step: int = 3  # 1 to 20 steps of reward summed before bootstrapping (1: the paper's one-step DDPG target)
@@ -50,6 +52,7 @@ class TrainConfig:
             "n_envs": self.n_envs >= 1,
             "batch_size": self.batch_size >= 1,
             "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2),
+            "replay_dtype": self.replay_dtype in REPLAY_DTYPES,
             "updates_per_iter": self.updates_per_iter >= 0,
             "n_step": 1 <= self.n_step <= 20,
             "learning_starts": self.learning_starts >= 0,

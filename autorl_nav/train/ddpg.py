@@ -65,7 +65,8 @@ def init_agent(cfg: TrainConfig, hp: Hparams, world: World, key: jax.Array) -> A
     return AgentState(actor=actor, critic=critic, actor_target=actor, critic_target=critic,
                       actor_opt=_ADAM.init(actor), critic_opt=_ADAM.init(critic), env=env_state, obs=obs,
                       ep_start=jnp.zeros(cfg.n_envs, jnp.int32), ep_return=jnp.zeros(cfg.n_envs),
-                      replay=init_replay(cfg.n_envs, cfg.capacity_per_env, cfg.env.frame_dim, cfg.env.history),
+                      replay=init_replay(cfg.n_envs, cfg.capacity_per_env, cfg.env.frame_dim, cfg.env.history,
+                                         frame_dtype=cfg.replay_dtype),
                       key=k_run, steps=jnp.int32(0), updates=jnp.int32(0), diverged=jnp.bool_(False))
 
 

@@ -12,7 +12,8 @@ class Replay(NamedTuple):
     """Ring buffers, one per environment of an agent: E environments x C slots; step n lives in slot n % C.
     The frames have history - 1 more slots, C + i mirroring slot i: every stack of history frames is one slice."""
 
-    frames: jax.Array  # (E, C + history - 1, frame_dim) newest frame of the observation the action was taken from
+    frames: jax.Array  # (E, C + history - 1, frame_dim) newest frame of the observation the action was taken from,
+    # float32 or float16 (TrainConfig.replay_dtype); sampled batches are float32
     actions: jax.Array  # (E, C, act_dim) normalized action in [-1, 1]
     rewards: jax.Array  # (E, C) shaped reward
     terminated: jax.Array  # (E, C) bool: the transition ended the episode (no bootstrap)
@@ -21,17 +22,20 @@ class Replay(NamedTuple):
     count: jax.Array  # () int32 steps written per environment
 
 
-def init_replay(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2) -> Replay:
-    """An empty replay memory for observations of history frames."""
-    return Replay(frames=jnp.zeros((n_envs, capacity + history - 1, frame_dim)),
+def init_replay(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2,
+                frame_dtype: str = "float32") -> Replay:
+    """An empty replay memory for observations of history frames, the frames stored as frame_dtype."""
+    return Replay(frames=jnp.zeros((n_envs, capacity + history - 1, frame_dim), frame_dtype),
                   actions=jnp.zeros((n_envs, capacity, act_dim)), rewards=jnp.zeros((n_envs, capacity)),
                   terminated=jnp.zeros((n_envs, capacity), bool), valid=jnp.zeros((n_envs, capacity), bool),
                   start=jnp.zeros((n_envs, capacity), jnp.int32), count=jnp.int32(0))
 
 
-def replay_bytes(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2) -> int:
+def replay_bytes(n_envs: int, capacity: int, frame_dim: int, history: int = 1, act_dim: int = 2,
+                 frame_dtype: str = "float32") -> int:
     """Bytes of one agent's replay memory."""
-    return n_envs * ((capacity + history - 1) * 4 * frame_dim + capacity * (4 * act_dim + 4 + 1 + 1 + 4))
+    frame_bytes = jnp.dtype(frame_dtype).itemsize * frame_dim
+    return n_envs * ((capacity + history - 1) * frame_bytes + capacity * (4 * act_dim + 4 + 1 + 1 + 4))
 
 
 def add(rb: Replay, frame: jax.Array, action: jax.Array, reward: jax.Array, terminated: jax.Array,
@@ -39,6 +43,7 @@ def add(rb: Replay, frame: jax.Array, action: jax.Array, reward: jax.Array, term
     """Write one step of every environment: (E, frame_dim), (E, act_dim), (E,), (E,), (E,), (E,)."""
     cap, mirrors = rb.rewards.shape[1], rb.frames.shape[1] - rb.rewards.shape[1]
     i = rb.count % cap
+    frame = frame.astype(rb.frames.dtype)
     frames = rb.frames.at[:, i].set(frame)
     if mirrors:  # static: slot i also lives at cap + i when i < mirrors (else this writes slot i again)
         frames = frames.at[:, jnp.where(i < mirrors, cap + i, i)].set(frame)
@@ -60,15 +65,15 @@ class Batch(NamedTuple):
 
 
 def _stack(rb: Replay, env: jax.Array, step: jax.Array, history: int) -> jax.Array:
-    """(B, history * frame_dim) observations ending at step numbers (B,), repeating their episode's first frame.
-    Each is one contiguous slice of the frames (a row-wise gather costs about twice as much)."""
+    """(B, history * frame_dim) float32 observations ending at step numbers (B,), repeating their episode's first
+    frame. Each is one contiguous slice of the frames (a row-wise gather costs about twice as much)."""
     cap, frame_dim = rb.rewards.shape[1], rb.frames.shape[2]
     if rb.frames.shape[1] < cap + history - 1:
         raise ValueError(f"replay frames have {rb.frames.shape[1]} slots for capacity {cap}: stacks of {history} "
                          f"need {history - 1} mirrored slots (init_replay(..., history={history}))")
     oldest = step - (history - 1)  # (B,) step number of each stack's oldest frame
     window = jax.vmap(lambda e, s: jax.lax.dynamic_slice(rb.frames, (e, s, 0), (1, history, frame_dim))[0])(
-        env, oldest % cap)  # (B, history, frame_dim)
+        env, oldest % cap).astype(jnp.float32)  # (B, history, frame_dim)
     first = rb.start[env, step % cap] - oldest  # (B,) position of the episode's first frame in the window
     frames = [window[:, history - 1]]
     for k in range(history - 2, -1, -1):  # positions before the first frame repeat it
