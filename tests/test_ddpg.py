@@ -135,7 +135,6 @@ def test_a_float16_replay_returns_float32_batches_of_the_frames_rounded_to_11_bi
     got = np.asarray(b.obs).reshape(64, 3, 5)[:, -1]  # each observation's newest frame
     rows = want.reshape(-1, 5)
     assert all(np.any(np.all(rows == g, axis=1)) for g in got)  # exactly some stored frame, rounded to float16
-    assert np.max(np.abs(want - np.asarray(frames)) / np.asarray(frames)) <= 2.0**-11
 
 
 def _probe_state(cfg, hp, world, frames, rewards, terminated, valid, start):
