@@ -8,7 +8,7 @@ import pytest
 from autorl_nav.env.config import make_config
 from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
 from autorl_nav.train.ddpg import chunk, collect, init_agent, iteration, target_smoothing, update
-from autorl_nav.train.replay import Replay, _stack, add, init_replay, replay_bytes, sample
+from autorl_nav.train.replay import Replay, _stack, init_replay, replay_bytes, sample
 from autorl_nav.policies.networks import critic_apply, obs_scale
 
 TINY = dict(n_envs=4, buffer_size=4_000, batch_size=64, updates_per_iter=1, learning_starts=64, total_steps=4_000,
@@ -37,6 +37,7 @@ def test_replay_rebuilds_the_stacked_observations_the_env_returned(capacity, dty
     expect = np.stack(seen, 1)[:, kept].reshape(-1, cfg.env.obs_dim)
     assert rebuilt.dtype == np.float32 and np.array_equal(rebuilt, expect.astype(dtype).astype(np.float32))
     b = sample(st.replay, jax.random.key(1), 256, cfg.env.history)
+    assert b.obs.dtype == b.next_obs.dtype == jnp.float32
     assert float(b.weight.min()) == 0.0 and float(b.weight.max()) == 1.0  # autoreset steps are masked out
 
 
@@ -121,20 +122,6 @@ def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb(frame_dtype):
 def test_an_unknown_replay_dtype_is_refused_naming_the_field():
     with pytest.raises(ValueError, match="TrainConfig.replay_dtype out of range: 'bfloat16'"):
         _cfg(replay_dtype="bfloat16")
-
-
-def test_a_float16_replay_returns_float32_batches_of_the_frames_rounded_to_11_bits():
-    frames = jax.random.uniform(jax.random.key(0), (2, 40, 5), minval=0.0, maxval=30.0)  # ranges and distances [m]
-    rb = init_replay(2, 40, 5, history=3, frame_dtype="float16")
-    for t in range(40):
-        rb = add(rb, frames[:, t], jnp.zeros((2, 2)), jnp.zeros(2), jnp.zeros(2, bool), jnp.ones(2, bool),
-                 jnp.zeros(2, jnp.int32))
-    b = sample(rb, jax.random.key(1), 64, history=3)
-    assert b.obs.dtype == b.next_obs.dtype == jnp.float32
-    want = np.asarray(frames).astype(np.float16).astype(np.float32)  # (E, T, 5)
-    got = np.asarray(b.obs).reshape(64, 3, 5)[:, -1]  # each observation's newest frame
-    rows = want.reshape(-1, 5)
-    assert all(np.any(np.all(rows == g, axis=1)) for g in got)  # exactly some stored frame, rounded to float16
 
 
 def _probe_state(cfg, hp, world, frames, rewards, terminated, valid, start):
