@@ -116,12 +116,12 @@ def prefill(st, cfg: TrainConfig):
     return st._replace(replay=replay)
 
 
-def time_calls(cfg, hp, world, st):
+def time_calls(cfg, hp, world, st, sharding):
     """REPEATS timed calls of the trainer's jitted vmap(chunk); returns (state, seconds per call)."""
     ts = []
     for _ in range(REPEATS):
         t = time.perf_counter()
-        st, _ = run_chunk(cfg, hp, world, st)
+        st, _ = run_chunk(cfg, hp, world, st, sharding)
         jax.block_until_ready(st)
         ts.append(time.perf_counter() - t)
     return st, ts
@@ -133,14 +133,14 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     sharding = agent_sharding(cfg, k)  # as train() splits it
     hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
     world = spread(world, sharding, replicate=True)
-    st = _init(cfg.for_chunk(), hp, world, keys)  # the static argument train() gives it
+    st = _init(cfg.for_chunk(), hp, world, keys, sharding)  # the static arguments train() gives it
     t = time.perf_counter()
-    st, _ = run_chunk(cfg, hp, world, st)
+    st, _ = run_chunk(cfg, hp, world, st, sharding)
     jax.block_until_ready(st)
     compile_s = time.perf_counter() - t
-    st, fresh = time_calls(cfg, hp, world, st)
-    st = prefill(st, cfg)
-    st, full = time_calls(cfg, hp, world, st)
+    st, fresh = time_calls(cfg, hp, world, st, sharding)
+    st = spread(prefill(st, cfg), sharding)  # placed as the chunk returns it, so no call compiles again
+    st, full = time_calls(cfg, hp, world, st, sharding)
     failed = int(np.asarray(st.diverged).sum())
     per_call_steps = k * ITERS_PER_CALL * cfg.n_envs
     per_call_updates = k * ITERS_PER_CALL * cfg.updates_per_iter

@@ -2,6 +2,8 @@
 
 import dataclasses
 import json
+import logging
+import re
 
 import jax
 import numpy as np
@@ -132,3 +134,31 @@ def test_a_wall_clock_budget_shortens_the_progress_bar_to_the_steps_it_can_reach
     assert loop.budget_total(6_000_000, 100_000, 1000.0, 3000.0) == 3_100_000  # the budget binds
     assert loop.budget_total(6_000_000, 100_000, 1000.0, 10**6) == 6_000_000  # the steps bind
     assert loop.budget_total(6_000_000, 100_000, 1000.0, -5.0) == 100_000  # out of time: done
+
+
+
+def test_a_split_population_starts_split_and_compiles_its_chunk_once(room_world, caplog, monkeypatch):
+    """_init places the fresh state as _chunk returns it, each device holding its own agents (not every agent's
+    replay on both: 14.7 GB resident instead of 5.7 for 16 paper-P2P agents with 10^6 transitions,
+    bench/population_memory.py), so the second chunk reuses the first one's program instead of compiling again."""
+    cfg = dataclasses.replace(CFG, batch_size=16, total_steps=240)  # a shape no other test compiles
+    hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=3e-4)])
+    real_init, fresh = loop._init, []
+
+    def init(*args):  # the fresh state's placement, read before the first chunk consumes (donates) it
+        state = real_init(*args)
+        fresh.append(_agents_per_device(state))
+        return state
+
+    monkeypatch.setattr(loop, "_init", init)
+    with jax.log_compiles(True), caplog.at_level(logging.WARNING):
+        res = loop.train(cfg, hp, jax.random.split(jax.random.key(0), 2), world=room_world, progress=False)
+    compiles = [r for r in caplog.records if re.search(r"Finished XLA compilation of jit\(_?chunk\)", r.getMessage())]
+    assert len(compiles) == 1
+    assert fresh == [{(1, 1)}] and _agents_per_device(res.state) == {(1, 1)}  # one agent on each device
+
+
+def _agents_per_device(tree) -> set:
+    """The distinct (agents on device 0, on device 1, ...) over tree's leaves that hold data (XLA copies zero-size
+    arrays, such as an empty crowd's, to every device whatever it is asked)."""
+    return {tuple(s.data.shape[0] for s in a.addressable_shards) for a in jax.tree.leaves(tree) if a.size}

@@ -3,6 +3,7 @@ evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import time
@@ -24,8 +25,25 @@ from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
 
 EVAL_PATH_SEED = 1_000_003  # PF evaluation paths come from a pool that training never samples
 
-_chunk = jax.jit(jax.vmap(chunk, in_axes=(None, 0, None, 0)), static_argnums=0, donate_argnums=3)
-_init = jax.jit(jax.vmap(init_agent, in_axes=(None, 0, None, 0)), static_argnums=0)
+
+def _placed(tree, sharding):
+    """tree (inside jit) constrained to lie along sharding, so that a fresh state is placed as a chunk returns it
+    (each device holding its own agents) and the second chunk reuses the first one's program; unchanged for None."""
+    return tree if sharding is None else jax.lax.with_sharding_constraint(tree, sharding)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4), donate_argnums=3)
+def _chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState, sharding=None):
+    """One compiled chunk of the whole (K, ...) population: (state, ChunkStats), both along sharding."""
+    return _placed(jax.vmap(chunk, in_axes=(None, 0, None, 0))(cfg, hparams, world, state), sharding)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4))
+def _init(cfg: TrainConfig, hparams: Hparams, world, key: jax.Array, sharding=None) -> AgentState:
+    """Fresh (K, ...) agent states, placed along sharding as _chunk returns them."""
+    return _placed(jax.vmap(init_agent, in_axes=(None, 0, None, 0))(cfg, hparams, world, key), sharding)
+
+
 _evaluate = jax.jit(jax.vmap(evaluate, in_axes=(None, 0, 0, None, None)), static_argnums=0)
 
 
@@ -71,13 +89,14 @@ def agent_sharding(cfg: TrainConfig, k: int):
     return population_sharding(k) if cfg.update_backend == "jax" else None
 
 
-def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState):
-    """One chunk of the population with the configured update backend: (state, ChunkStats)."""
+def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState, sharding=None):
+    """One chunk of the population with the configured update backend: (state, ChunkStats); sharding is the
+    population's placement (agent_sharding), None where it is not split."""
     if cfg.update_backend == "torch":
         from autorl_nav.train.torch_chunk import torch_chunk
 
         return torch_chunk(cfg, hparams, world, state)
-    return _chunk(cfg.for_chunk(), hparams, world, state)
+    return _chunk(cfg.for_chunk(), hparams, world, state, sharding)
 
 
 def budget_total(total: int, done: int, rate: float | None, left_s: float) -> int:
@@ -107,12 +126,12 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     sharding = agent_sharding(cfg, k) if split else None
     hparams, key = spread((hparams, key), sharding)
     world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
-    state = _init(cfg.for_chunk(), hparams, world, key)
+    state = _init(cfg.for_chunk(), hparams, world, key, sharding)
     run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
     history: list[tuple[int, EvalStats]] = []
     if run is not None and resume and run.has_checkpoint():
-        state, history = run.load(state)
-        state = spread(state, sharding)
+        loaded, history = run.load(state)
+        state = jax.tree.map(lambda a, fresh: jax.device_put(a, fresh.sharding), loaded, state)  # placed alike
     per_chunk = cfg.iters_per_chunk * cfg.n_envs
     n_chunks = -(-cfg.total_steps // per_chunk)
     done_chunks = int(np.asarray(state.steps)[0]) // per_chunk
@@ -121,7 +140,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
                desc=f"train {cfg.env.task} x{k}", disable=not progress, smoothing=0.1)
     last_eval = history[-1][1] if history else None
     for _ in range(done_chunks, n_chunks):
-        state, stats = run_chunk(cfg, hparams, world, state)
+        state, stats = run_chunk(cfg, hparams, world, state, sharding)
         steps = int(np.asarray(state.steps)[0])
         train_success = float(np.asarray(stats.successes).sum() / max(int(np.asarray(stats.episodes).sum()), 1))
         if run is not None:
