@@ -26,7 +26,7 @@ import autorl_nav  # noqa: E402,F401  (registers autorl_nav/P2P-v0)
 from autorl_nav.policies.networks import mlp_flops  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
-from autorl_nav.train.devices import spread, use_cpu_cores  # noqa: E402
+from autorl_nav.train.devices import placed_like, spread, use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import _init, agent_sharding, run_chunk, worlds  # noqa: E402
 
 MAP = "train_gdc3_wing"
@@ -139,7 +139,7 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     jax.block_until_ready(st)
     compile_s = time.perf_counter() - t
     st, fresh = time_calls(cfg, hp, world, st, sharding)
-    st = spread(prefill(st, cfg), sharding)  # placed as the chunk returns it, so no call compiles again
+    st = placed_like(prefill(st, cfg), st)  # placed as the chunk returns it, so no call compiles again
     st, full = time_calls(cfg, hp, world, st, sharding)
     failed = int(np.asarray(st.diverged).sum())
     per_call_steps = k * ITERS_PER_CALL * cfg.n_envs

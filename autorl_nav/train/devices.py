@@ -51,3 +51,9 @@ def spread(tree, sharding: NamedSharding | None, replicate: bool = False):
     if sharding is None:
         return tree
     return jax.device_put(tree, NamedSharding(sharding.mesh, PartitionSpec()) if replicate else sharding)
+
+
+def placed_like(tree, like):
+    """tree with each leaf put where like's matching leaf lies (its sharding: zero-size leaves, which XLA keeps
+    whole on every device, included), so that a jitted call given it reuses the program compiled for like."""
+    return jax.tree.map(lambda a, ref: jax.device_put(a, ref.sharding), tree, like)

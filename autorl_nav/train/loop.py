@@ -19,7 +19,7 @@ from autorl_nav.env.world_cache import get_world
 from autorl_nav.sim.grid import WorldConfig, cache_dir
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.ddpg import AgentState, chunk, init_agent
-from autorl_nav.train.devices import population_sharding, spread
+from autorl_nav.train.devices import placed_like, population_sharding, spread
 from autorl_nav.train.run_dir import RunDir
 from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
 
@@ -131,7 +131,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     history: list[tuple[int, EvalStats]] = []
     if run is not None and resume and run.has_checkpoint():
         loaded, history = run.load(state)
-        state = jax.tree.map(lambda a, fresh: jax.device_put(a, fresh.sharding), loaded, state)  # placed alike
+        state = placed_like(loaded, state)
     per_chunk = cfg.iters_per_chunk * cfg.n_envs
     n_chunks = -(-cfg.total_steps // per_chunk)
     done_chunks = int(np.asarray(state.steps)[0]) // per_chunk
