@@ -3,7 +3,7 @@
 JSON line.
 
 Run from the repository root: python bench/population_memory.py [K] [transitions per agent] [replay dtype]
-(defaults 16 1000000 float32; about 2 min on 2 CPU cores, most of it compiling)
+(defaults 16 1000000 float32; 1-2 min on 2 CPU cores, most of it compiling)
 """
 
 from __future__ import annotations

@@ -136,7 +136,6 @@ def test_a_wall_clock_budget_shortens_the_progress_bar_to_the_steps_it_can_reach
     assert loop.budget_total(6_000_000, 100_000, 1000.0, -5.0) == 100_000  # out of time: done
 
 
-
 def test_a_split_population_starts_split_and_compiles_its_chunk_once(room_world, caplog, monkeypatch):
     """_init places the fresh state as _chunk returns it, each device holding its own agents (not every agent's
     replay on both: 14.7 GB resident instead of 5.7 for 16 paper-P2P agents with 10^6 transitions,
