@@ -18,15 +18,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import jax  # noqa: E402
 
+from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
+from autorl_nav.train.loop import train  # noqa: E402
+from autorl_nav.train.replay import replay_bytes  # noqa: E402
 
 
 def main() -> None:
     devices = use_cpu_cores()  # before JAX computes, as the CLI does
-    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
-    from autorl_nav.train.loop import train
-    from autorl_nav.train.replay import replay_bytes
-
     k = int(sys.argv[1]) if len(sys.argv) > 1 else 16
     transitions = int(sys.argv[2]) if len(sys.argv) > 2 else 1_000_000
     dtype = sys.argv[3] if len(sys.argv) > 3 else "float32"
