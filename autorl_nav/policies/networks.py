@@ -20,17 +20,36 @@ def init_mlp(key: jax.Array, sizes: tuple[int, ...], final_scale: float = FINAL_
              bias_init: str = "fan_in") -> Params:
     """Layers for sizes (n_in, h1, ..., n_out): weights uniform +-1/sqrt(fan-in); the other biases the same
     ("fan_in", the DDPG paper) or 0 ("zero", TF-Agents, the AutoRL paper's library); the last layer's weights
-    and biases uniform +-final_scale."""
-    keys = jax.random.split(key, len(sizes) - 1)
-    layers = []
-    for i, (k, n_in, n_out) in enumerate(zip(keys, sizes[:-1], sizes[1:])):
-        last = i == len(sizes) - 2
-        bound = final_scale if last else 1.0 / np.sqrt(n_in)
-        kw, kb = jax.random.split(k)
-        b = jax.random.uniform(kb, (n_out,), minval=-bound, maxval=bound)
-        layers.append({"w": jax.random.uniform(kw, (n_in, n_out), minval=-bound, maxval=bound),
-                       "b": b if last or bias_init == "fan_in" else jnp.zeros_like(b)})
-    return layers
+    and biases uniform +-final_scale. Layer i's weights come from split(split(key, n_layers)[i])[0], its biases
+    from [1]."""
+    return init_mlps([key], [sizes], final_scale, bias_init)[0]
+
+
+def init_mlps(keys: list[jax.Array], sizes: list[tuple[int, ...]], final_scale: float = FINAL_SCALE,
+              bias_init: str = "fan_in") -> list[Params]:
+    """[init_mlp(k, s) for k, s in zip(keys, sizes)], bit for bit, in three batched draws: this compiles several
+    times faster than a draw per array (threefry numbers each key and each number by its flat index, so a longer
+    split or draw begins with the shorter one)."""
+    depth = [len(s) - 1 for s in sizes]
+    net_keys = jax.vmap(lambda k: jax.random.split(k, max(depth)))(jnp.stack(keys))  # (nets, max depth)
+    w_b_keys = jax.vmap(jax.random.split)(jnp.concatenate([net_keys[i, :d] for i, d in enumerate(depth)]))
+    layers = [(n_in, n_out, i == len(s) - 2) for s in sizes for i, (n_in, n_out) in enumerate(zip(s[:-1], s[1:]))]
+    bounds = np.array([final_scale if last else 1.0 / np.sqrt(n_in) for n_in, _, last in layers], np.float32)
+    drawn = _uniform_arrays(jnp.concatenate([w_b_keys[:, 0], w_b_keys[:, 1]]),
+                            [(n_in, n_out) for n_in, n_out, _ in layers] + [(n_out,) for _, n_out, _ in layers],
+                            np.tile(bounds, 2))
+    params = [{"w": w, "b": b if last or bias_init == "fan_in" else jnp.zeros_like(b)}
+              for w, b, (_, _, last) in zip(drawn, drawn[len(layers):], layers)]
+    ends = np.cumsum(depth)
+    return [params[end - d:end] for end, d in zip(ends, depth)]
+
+
+def _uniform_arrays(keys: jax.Array, shapes: list[tuple[int, ...]], bounds: np.ndarray) -> list[jax.Array]:
+    """Array i uniform in +-bounds[i], bit for bit jax.random.uniform(keys[i], shapes[i]) (threefry numbers each
+    element by its flat index, so a longer draw begins with the shorter one): one vmapped draw for all."""
+    longest = max(int(np.prod(s)) for s in shapes)
+    rows = jax.vmap(lambda k, lo, hi: jax.random.uniform(k, (longest,), minval=lo, maxval=hi))(keys, -bounds, bounds)
+    return [rows[i, :int(np.prod(s))].reshape(s) for i, s in enumerate(shapes)]
 
 
 def mlp(layers: Params, x: jax.Array) -> jax.Array:
@@ -71,8 +90,10 @@ def init_critic(key: jax.Array, obs_dim: int, embed: tuple[int, ...], joint: tup
     """Critic: {"embed": obs -> embed widths, "joint": (embed[-1] + act_dim) -> joint widths -> 1}.
     An empty embed joins the action at the input (one MLP on [obs, action], as Stable-Baselines3 does)."""
     k_e, k_j = jax.random.split(key)
-    emb = init_mlp(k_e, (obs_dim, *embed), bias_init=bias_init) if embed else []
-    joint = init_mlp(k_j, ((embed[-1] if embed else obs_dim) + act_dim, *joint, 1), bias_init=bias_init)
+    joint_sizes = ((embed[-1] if embed else obs_dim) + act_dim, *joint, 1)
+    if not embed:
+        return {"embed": [], "joint": init_mlp(k_j, joint_sizes, bias_init=bias_init)}
+    emb, joint = init_mlps([k_e, k_j], [(obs_dim, *embed), joint_sizes], bias_init=bias_init)
     return {"embed": emb, "joint": joint}
 
 
