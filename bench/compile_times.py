@@ -1,8 +1,8 @@
 """Seconds XLA takes to compile train()'s three programs for one population shape (fresh agent states, a chunk of
-training, an evaluation), split over the CPU cores as train() splits it; prints one JSON line. Each shape compiles
-once per process (more with AUTORL_NAV_XLA_CACHE=1 off: every search worker and CLI run pays it).
+training, an evaluation), split over the CPU cores as train() splits it; prints one JSON line. Every process
+compiles each shape once, unless AUTORL_NAV_XLA_CACHE=1 keeps the programs on disk.
 
-Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; about 1 min on 2 cores)
+Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; 1-3 min on 2 cores)
 """
 
 from __future__ import annotations
