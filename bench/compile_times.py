@@ -2,7 +2,7 @@
 training, an evaluation), split over the CPU cores as train() splits it; prints one JSON line. Every process
 compiles each shape once, unless AUTORL_NAV_XLA_CACHE=1 keeps the programs on disk.
 
-Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; 1-3 min on 2 cores)
+Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; about 30 s on 2 idle cores)
 """
 
 from __future__ import annotations
