@@ -232,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="agents trained side by side, seeds seed..seed+N-1 (a multiple of the core count uses every core)")
     tr.add_argument("--seed", type=int, default=0, help="first seed")
     tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
-    tr.add_argument("--buffer-size", type=int, default=200_000, help="replay transitions per agent")
+    tr.add_argument("--buffer-size", type=int, default=1_000_000, help="replay transitions per agent")
     tr.add_argument("--replay-dtype", choices=("float32", "float16"), default="float32",
                     help="how the replay memory stores observation frames (float16: half the memory, rounded to 11 bits)")
     tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")

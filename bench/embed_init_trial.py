@@ -3,8 +3,8 @@ draws it) or within +-1/sqrt(fan-in) (the DDPG paper bounds only the output laye
 of the default recipe in train_gdc3_wing with one of the two and prints one JSON line of held-out success and
 collision curves (100 episodes every 100k env steps).
 
-Run from the repository root: python bench/embed_init_trial.py small|fan_in [steps] [first seed]
-(defaults 500000 0; about 7 minutes on 2 idle cores)
+Run from the repository root: python bench/embed_init_trial.py small|fan_in [steps] [first seed] [buffer]
+(defaults 500000 0 and TrainConfig's replay size, 10**6 since 2026-12-22; about 7 minutes on 2 idle cores)
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 
 from autorl_nav.policies import networks  # noqa: E402
 from autorl_nav.train import ddpg  # noqa: E402
-from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
 
@@ -41,17 +41,19 @@ def main() -> None:
     arm = sys.argv[1]
     steps = int(sys.argv[2]) if len(sys.argv) > 2 else 500_000
     first = int(sys.argv[3]) if len(sys.argv) > 3 else 0
+    buffer = int(sys.argv[4]) if len(sys.argv) > 4 else TrainConfig.buffer_size
     if arm not in ("small", "fan_in"):
         raise SystemExit(f"first argument: small or fan_in, not {arm!r}")
     if arm == "fan_in":
         ddpg.init_critic = critic_with_fan_in_embedding  # what init_agent calls
-    cfg = make_train_config("p2p", map="train_gdc3_wing", total_steps=steps, eval_every=100_000, eval_episodes=100)
+    cfg = make_train_config("p2p", map="train_gdc3_wing", total_steps=steps, eval_every=100_000, eval_episodes=100,
+                            buffer_size=buffer)
     seeds = list(range(first, first + 4))
     start = time.time()
     with tempfile.TemporaryDirectory() as out:
         res = train(cfg, stack_hparams([make_hparams("p2p") for _ in seeds]),
                     jax.vmap(jax.random.key)(jnp.array(seeds)), out_dir=out, progress=False)
-    print(json.dumps({"embed_init": arm, "seeds": seeds, "wall_s": round(time.time() - start),
+    print(json.dumps({"embed_init": arm, "buffer_size": buffer, "seeds": seeds, "wall_s": round(time.time() - start),
                       "env_steps": res.eval_steps.tolist(),
                       "success": np.round(res.curves["success"], 3).T.tolist(),
                       "collision": np.round(res.curves["collision"], 3).T.tolist()}))

@@ -4,7 +4,7 @@ Prints one JSON line per method: held-out success against wall-clock time and en
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
 bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
-                                       [--target-noise 0.2] [--n-step 1] [--sb3-seed 1] [--sb3-threads 1]
+                                       [--target-noise 0.2] [--n-step 1] [--buffer-size 200000] [--sb3-seed 1] [--sb3-threads 1]
                                        [--sb3-nets stock] [--sb3-envs 1] [--sb3-preact-penalty]
 """
 
@@ -49,13 +49,15 @@ def widths_suffix(widths: dict | None) -> str:
 
 
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
-             widths: dict | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step) -> list[dict]:
+             widths: dict | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
+             buffer_size: int = TrainConfig.buffer_size) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
     seeds). Wall-clock is that of the whole population."""
     cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
-                              update_backend=backend, n_step=n_step, **(widths or {})) for p in presets}
+                              update_backend=backend, n_step=n_step, buffer_size=buffer_size, **(widths or {}))
+            for p in presets}
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
     cfg = cfgs.pop()
@@ -67,7 +69,8 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
     suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths) + (
-        f"-smooth{target_noise:g}" if target_noise else "") + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
+        f"-smooth{target_noise:g}" if target_noise else "") + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "") + (
+        f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else "")
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -106,7 +109,7 @@ def sb3_success(model, cfg, params, world, scenarios, steps: int) -> dict:
 
 def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step: int = TrainConfig.n_step,
             seed: int = 0, threads: int = 2, nets: str = "ours", n_envs: int | None = None,
-            preact_penalty: bool = False) -> dict:
+            preact_penalty: bool = False, buffer_size: int = TrainConfig.buffer_size) -> dict:
     """SB3 DDPG set up as ours (bench/sb3_ddpg.py: nets "ours" or "stock", n_envs default ours, optionally our
     tanh-input penalty) under the same wall-clock budget; seed is SB3's, threads torch's intra-op threads."""
     import gymnasium as gym
@@ -116,7 +119,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
     from sb3_ddpg import sb3_ddpg
 
     torch.set_num_threads(threads)
-    cfg = make_train_config("p2p", map=MAP, eval_episodes=100, n_step=n_step, **(widths or {}))
+    cfg = make_train_config("p2p", map=MAP, eval_episodes=100, n_step=n_step, buffer_size=buffer_size, **(widths or {}))
     hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
     params = hp.env
     world, eval_world = worlds(cfg)
@@ -134,6 +137,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
     name = ("sb3-ddpg" + ("" if nets == "ours" else "-stock-nets") + ("-preact-penalty" if preact_penalty else "")
             + widths_suffix(widths)
             + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
+            + (f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else "")
             + (f"-envs{n_envs}" if n_envs != cfg.n_envs else ""))
     return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "nets": nets, "n_envs": n_envs,
             "preact_penalty": float(hp.preact_penalty) * preact_penalty,
@@ -178,6 +182,8 @@ def main() -> None:
     p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")
     p.add_argument("--n-step", type=int, default=TrainConfig.n_step,
                    help="n-step returns of both methods (default: TrainConfig's; 1: DDPG's one-step target)")
+    p.add_argument("--buffer-size", type=int, default=TrainConfig.buffer_size,
+                   help="replay transitions per agent of both methods (default: TrainConfig's; 200000 before 2026-12-22)")
     p.add_argument("--sb3-seed", type=int, default=0, help="SB3's seed")
     p.add_argument("--sb3-threads", type=int, default=2, help="torch threads of SB3 (1 when two runs share the cores)")
     p.add_argument("--sb3-nets", choices=("ours", "stock"), default="ours",
@@ -192,10 +198,10 @@ def main() -> None:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
     else:
         results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
-                           args.target_noise, args.n_step)
+                           args.target_noise, args.n_step, args.buffer_size)
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads,
-                               args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty))
+                               args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty, args.buffer_size))
     for r in results:
         hit = first_time(r["points"], TARGET)
         print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,

@@ -29,7 +29,7 @@ class TrainConfig:
     critic_embed: tuple[int, ...] = (50, 20)  # observation embedding; () joins the action at the input
     critic_joint: tuple[int, ...] = (10, 10)  # layers after the action joins
     n_envs: int = 8  # parallel environments per agent
-    buffer_size: int = 200_000  # replay transitions per agent
+    buffer_size: int = 1_000_000  # replay transitions per agent (the DDPG paper's 10**6)
     replay_dtype: str = "float32"  # stored frames: float32, or float16 (half the bytes; relative rounding <= 2**-11)
     batch_size: int = 256
     updates_per_iter: int = 2  # gradient updates per iteration of n_envs env steps (UTD = this / n_envs)
