@@ -48,6 +48,12 @@ def widths_suffix(widths: dict | None) -> str:
     return "-" + "-".join("x".join(map(str, widths[k])) for k in ("actor_widths", "critic_embed", "critic_joint"))
 
 
+def defaults_suffix(n_step: int, buffer_size: int) -> str:
+    """'-nstepN-bufferM' for the settings that differ from TrainConfig's defaults, '' where none does."""
+    return ((f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
+            + (f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else ""))
+
+
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
              widths: dict | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
              buffer_size: int = TrainConfig.buffer_size) -> list[dict]:
@@ -69,8 +75,7 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
     suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths) + (
-        f"-smooth{target_noise:g}" if target_noise else "") + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "") + (
-        f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else "")
+        f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size)
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -136,8 +141,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
         print(f"[sb3] {points[-1]} {diagnostics[-1]}", file=sys.stderr, flush=True)
     name = ("sb3-ddpg" + ("" if nets == "ours" else "-stock-nets") + ("-preact-penalty" if preact_penalty else "")
             + widths_suffix(widths)
-            + (f"-nstep{n_step}" if n_step != TrainConfig.n_step else "")
-            + (f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else "")
+            + defaults_suffix(n_step, buffer_size)
             + (f"-envs{n_envs}" if n_envs != cfg.n_envs else ""))
     return {"method": name, "seeds": 1, "seed": seed, "n_steps": n_step, "nets": nets, "n_envs": n_envs,
             "preact_penalty": float(hp.preact_penalty) * preact_penalty,
