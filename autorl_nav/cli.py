@@ -43,8 +43,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _warn(one_unit_warning(cfg))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
+    if args.checkpoint_minutes < 0:
+        print(f"autorl-nav: error: --checkpoint-minutes must be >= 0, got {args.checkpoint_minutes}", file=sys.stderr)
+        return 2
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
-                   max_wall_s=None if args.minutes is None else 60 * args.minutes)
+                   max_wall_s=None if args.minutes is None else 60 * args.minutes,
+                   checkpoint_every_s=60 * args.checkpoint_minutes)
     final = {k: [round(float(x), 3) for x in v[-1]] for k, v in result.curves.items()}
     print(json.dumps({"run_dir": str(out), "failed": result.failed.tolist(), "final_eval": final,
                       "wall_s": round(result.wall_s, 1)}))
@@ -246,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--bias-init", choices=("fan_in", "zero"), default="fan_in",
                     help="hidden-layer biases at init: uniform +-1/sqrt(fan-in) (DDPG paper; default) or 0 (TF-Agents)")
     tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")
+    tr.add_argument("--checkpoint-minutes", type=float, default=10.0,
+                    help="rewrite the checkpoint (replay memories included) at the first evaluation this long after "
+                         "the last one, and at the end; 0: at every evaluation")
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     tr.set_defaults(fn=_cmd_train)

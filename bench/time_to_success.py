@@ -6,6 +6,7 @@ bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
                                        [--target-noise 0.2] [--n-step 1] [--buffer-size 200000] [--sb3-seed 1] [--sb3-threads 1]
                                        [--sb3-nets stock] [--sb3-envs 1] [--sb3-preact-penalty]
+                                       [--checkpoint-minutes 0]
 """
 
 from __future__ import annotations
@@ -56,11 +57,12 @@ def defaults_suffix(n_step: int, buffer_size: int) -> str:
 
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
              widths: dict | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
-             buffer_size: int = TrainConfig.buffer_size) -> list[dict]:
+             buffer_size: int = TrainConfig.buffer_size, checkpoint_every_s: float | None = 600.0) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
-    seeds). Wall-clock is that of the whole population."""
+    seeds). Wall-clock is that of the whole population, checkpoint writes included (checkpoint_every_s as
+    train()'s; runs before 2026-12-22 evening wrote one, replay memories included, at every evaluation)."""
     cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
                               update_backend=backend, n_step=n_step, buffer_size=buffer_size, **(widths or {}))
             for p in presets}
@@ -70,7 +72,7 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     hp = stack_hparams([make_hparams("p2p", p, target_noise=target_noise) for p in presets for _ in range(seeds)])
     keys = jax.vmap(jax.random.key)(jnp.arange(len(presets) * seeds))
     with tempfile.TemporaryDirectory() as tmp:
-        res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60)
+        res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60, checkpoint_every_s=checkpoint_every_s)
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
@@ -194,6 +196,8 @@ def main() -> None:
                    help="SB3's networks: ours (bench/sb3_ddpg.py) or its MlpPolicy of the same widths")
     p.add_argument("--sb3-envs", type=int, help="SB3's parallel environments (default: ours, TrainConfig.n_envs)")
     p.add_argument("--sb3-preact-penalty", action="store_true", help="give SB3 our tanh-input penalty (a diagnosis)")
+    p.add_argument("--checkpoint-minutes", type=float, default=10.0,
+                   help="minutes between our checkpoints, as autorl-nav train's (0: every evaluation, as before)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
     args = p.parse_args()
@@ -202,7 +206,7 @@ def main() -> None:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
     else:
         results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
-                           args.target_noise, args.n_step, args.buffer_size)
+                           args.target_noise, args.n_step, args.buffer_size, 60 * args.checkpoint_minutes)
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads,
                                args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty, args.buffer_size))

@@ -89,6 +89,11 @@ def test_train_with_the_torch_backend_writes_a_run_directory(tmp_path):
     assert read_meta(out / "checkpoint")["steps"] == 6000
 
 
+def test_train_refuses_a_negative_checkpoint_period_before_training(tmp_path, capsys):
+    assert main(["train", "--checkpoint-minutes", "-1", "--steps", "1000", "--out", str(tmp_path / "run")]) == 2
+    assert "--checkpoint-minutes" in capsys.readouterr().err and not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("widths", ["50,20,10/50,20", "50,x,10/50,20/10,10", "50,20/50,20/10,10"])
 def test_train_refuses_malformed_widths_before_training(widths, tmp_path, capsys):
     assert main(["train", "--widths", widths, "--steps", "1000", "--out", str(tmp_path / "run")]) == 2

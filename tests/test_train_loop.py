@@ -101,6 +101,25 @@ def test_resume_after_a_crash_equals_an_uninterrupted_run(tmp_path, room_world, 
     assert len(rows) == 1 + 3 * 2  # no duplicated evaluation rows
 
 
+def test_checkpoints_can_be_spaced_out_in_time_and_the_last_one_is_always_written(tmp_path, room_world, monkeypatch):
+    saved, real_save = [], loop.RunDir.save
+
+    def counting(self, state, history):
+        saved.append(int(np.asarray(state.steps)[0]))
+        return real_save(self, state, history)
+
+    monkeypatch.setattr(loop.RunDir, "save", counting)
+    _run(tmp_path / "every", room_world)
+    assert saved == [160, 320, 480]  # by default at every evaluation
+    saved.clear()
+    spaced = _run(tmp_path / "spaced", room_world, checkpoint_every_s=1e9)
+    assert saved == [480]
+    assert spaced.eval_steps.tolist() == [160, 320, 480]  # the evaluations and best policies are not spaced out
+    assert (tmp_path / "spaced" / "policies" / "agent_0_best.npz").exists()
+    with pytest.raises(ValueError, match="checkpoint_every_s"):
+        _run(tmp_path / "bad", room_world, checkpoint_every_s=-1.0)
+
+
 def test_resume_refuses_a_checkpoint_of_another_config(tmp_path, room_world):
     _run(tmp_path, room_world)
     other = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=5e-4)])

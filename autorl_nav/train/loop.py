@@ -107,14 +107,18 @@ def budget_total(total: int, done: int, rate: float | None, left_s: float) -> in
 
 def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | Path | None = None,
           resume: bool = False, progress: bool = True, world=None, eval_world=None,
-          max_wall_s: float | None = None, split: bool = True) -> TrainResult:
+          max_wall_s: float | None = None, split: bool = True, checkpoint_every_s: float | None = None) -> TrainResult:
     """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each,
-    or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk). With split, the
+    or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk). The run directory's
+    checkpoint (replay memories included) is rewritten at every evaluation, or with checkpoint_every_s at the first
+    evaluation that many seconds after the last one, and at the end. With split, the
     agents are spread over the JAX devices when their count divides K (devices.use_cpu_cores: one CPU device per
     core); each device then compiles for its share of K, so results agree with one device's to float32 rounding."""
     enable_compilation_cache()
     if cfg.update_backend == "torch" and importlib.util.find_spec("torch") is None:
         raise ValueError("TrainConfig.update_backend 'torch' needs PyTorch: pip install torch==2.13.0 (CPU build)")
+    if checkpoint_every_s is not None and not checkpoint_every_s >= 0:
+        raise ValueError(f"checkpoint_every_s must be >= 0 s (None: at every evaluation), got {checkpoint_every_s}")
     t0 = time.perf_counter()
     k = population_size(hparams)
     if np.shape(jax.random.key_data(key))[0] != k:
@@ -139,6 +143,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     bar = tqdm(total=n_chunks * per_chunk * k, initial=done_chunks * per_chunk * k, unit="step", unit_scale=True,
                desc=f"train {cfg.env.task} x{k}", disable=not progress, smoothing=0.1)
     last_eval = history[-1][1] if history else None
+    saved_at = time.perf_counter()
     for _ in range(done_chunks, n_chunks):
         state, stats = run_chunk(cfg, hparams, world, state, sharding)
         steps = int(np.asarray(state.steps)[0])
@@ -154,7 +159,10 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
             if run is not None:
                 run.log_eval(steps, last_eval, np.asarray(state.diverged), time.perf_counter() - t0)
                 run.save_best(state, history)
-                run.save(state, history)
+                last = steps >= cfg.total_steps or out_of_time
+                if checkpoint_every_s is None or last or time.perf_counter() - saved_at >= checkpoint_every_s:
+                    run.save(state, history)
+                    saved_at = time.perf_counter()
         bar.update(per_chunk * k)
         budget = {}
         if max_wall_s is not None:
