@@ -62,7 +62,7 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
     seeds). Wall-clock is that of the whole population, checkpoint writes included (checkpoint_every_s as
-    train()'s; runs before 2026-12-22 evening wrote one, replay memories included, at every evaluation)."""
+    train()'s; the runs until 2026-12-22 afternoon wrote one, replay memories included, at every evaluation)."""
     cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
                               update_backend=backend, n_step=n_step, buffer_size=buffer_size, **(widths or {}))
             for p in presets}
