@@ -36,6 +36,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out RUN_DIR", file=sys.stderr)
         return 2
+    if args.checkpoint_minutes < 0:
+        print(f"autorl-nav: error: --checkpoint-minutes must be >= 0, got {args.checkpoint_minutes}", file=sys.stderr)
+        return 2
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
                             replay_dtype=args.replay_dtype, update_backend=args.backend, bias_init=args.bias_init,
@@ -43,9 +46,6 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _warn(one_unit_warning(cfg))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
-    if args.checkpoint_minutes < 0:
-        print(f"autorl-nav: error: --checkpoint-minutes must be >= 0, got {args.checkpoint_minutes}", file=sys.stderr)
-        return 2
     result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
                    max_wall_s=None if args.minutes is None else 60 * args.minutes,
                    checkpoint_every_s=60 * args.checkpoint_minutes)

@@ -151,7 +151,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         if run is not None:
             run.log_chunk(steps, stats, time.perf_counter() - t0)
         out_of_time = max_wall_s is not None and time.perf_counter() - t0 >= max_wall_s
-        if steps >= next_eval or steps >= cfg.total_steps or out_of_time:
+        last = steps >= cfg.total_steps or out_of_time
+        if steps >= next_eval or last:
             ev = _evaluate(cfg.for_eval(), state.actor, hparams.env, eval_world, scenarios)
             last_eval = jax.tree.map(np.asarray, ev)
             history.append((steps, last_eval))
@@ -159,7 +160,6 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
             if run is not None:
                 run.log_eval(steps, last_eval, np.asarray(state.diverged), time.perf_counter() - t0)
                 run.save_best(state, history)
-                last = steps >= cfg.total_steps or out_of_time
                 if checkpoint_every_s is None or last or time.perf_counter() - saved_at >= checkpoint_every_s:
                     run.save(state, history)
                     saved_at = time.perf_counter()
