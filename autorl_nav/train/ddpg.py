@@ -88,13 +88,20 @@ def bootstrap_discount(cfg: TrainConfig, hp: Hparams, b: Batch) -> jax.Array:
     return (hp.gamma if cfg.n_step == 1 else hp.gamma**b.horizon) * (1.0 - b.terminated)
 
 
+def network_inputs(cfg: TrainConfig, b: Batch) -> tuple[jax.Array, jax.Array]:
+    """(obs_dim, B) scaled obs and next_obs of a batch, features first. The barrier makes XLA write them transposed;
+    else it folds the transpose into the products, whose batch-first operands run the first layers 1.2-1.4 x slower
+    on the CPU."""
+    scale = jnp.asarray(obs_scale(cfg.env))
+    return jax.lax.optimization_barrier((jnp.swapaxes(b.obs * scale, -1, -2), jnp.swapaxes(b.next_obs * scale, -1, -2)))
+
+
 def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: jax.Array,
-                  learn: jax.Array | bool = True) -> tuple[AgentState, jax.Array]:
+                  learn: jax.Array | bool = True, inputs: tuple | None = None) -> tuple[AgentState, jax.Array]:
     """One DDPG gradient step on batch b (n-step returns when cfg.n_step > 1), with TD3's target-policy smoothing
     when hp.target_noise > 0 (noise from key); applied where learn, and where losses and parameters stay finite
     (else the agent is marked diverged). Returns (state, (critic_loss, actor_loss, q_mean), zeros unless learn)."""
-    scale = jnp.asarray(obs_scale(cfg.env))
-    obs, next_obs = (b.obs * scale).T, (b.next_obs * scale).T  # (obs_dim, B), scaled once: features first
+    obs, next_obs = network_inputs(cfg, b) if inputs is None else inputs
     norm = jnp.maximum(b.weight.sum(), 1.0)
     next_a = jnp.tanh(mlp_features_first(st.actor_target, next_obs)) + target_smoothing(hp, key, (cfg.batch_size, 2)).T
     next_q = critic_features_first(st.critic_target, next_obs, jnp.clip(next_a, -1.0, 1.0))
@@ -179,9 +186,12 @@ def iteration(cfg: TrainConfig, hp: Hparams, world: World, st: AgentState) -> tu
     if cfg.updates_per_iter == 0:
         return st, (stats, jnp.zeros(3), learn)
 
+    inputs = network_inputs(cfg, batches)  # every batch's, at once
+
     def step(j, carry):  # batch j read in place: as scan inputs, the batches would be transposed under the agents' vmap
         s, loss_sum = carry
-        s, loss = gradient_step(cfg, hp, s, jax.tree.map(lambda x: x[j], batches), keys[j], learn)
+        s, loss = gradient_step(cfg, hp, s, jax.tree.map(lambda x: x[j], batches), keys[j], learn,
+                                jax.tree.map(lambda x: x[j], inputs))
         return s, loss_sum + loss
 
     st, loss_sum = jax.lax.fori_loop(0, cfg.updates_per_iter, step, (st, jnp.zeros(3)))
