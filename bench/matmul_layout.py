@@ -1,6 +1,7 @@
 """The paper P2P networks' widest products in the two layouts the update can write them in: batch first ((B, n_in)
-activations, as networks.mlp) and features first ((n_in, B), as networks.mlp_features_first, which the update uses);
-prints one JSON line per product.
+activations, as networks.mlp) and features first ((n_in, B), as networks.mlp_features_first, which the update uses),
+and the mixed layout XLA picks when the (B, n_in) input's transpose is left to it (ddpg.network_inputs); prints one
+JSON line per product.
 
 Run from the repository root: taskset -c 0 python bench/matmul_layout.py   (one core, as each device of a split
 population runs; ~30 s)
@@ -46,6 +47,10 @@ def main() -> None:
         "weight gradient as (n_in, n_out): x^T dy": (lambda x, dy: jnp.einsum("abi,abo->aio", x, dy), (x, dy)),
         "weight gradient features first: dy_t x_t^T as (n_in, n_out)": (
             lambda xt, dyt: jnp.einsum("aib,aob->aio", xt, dyt), (xt, dyt)),
+        "forward, features-first output from batch-first x (what XLA wrote without the barrier)": (
+            lambda w, x: jnp.einsum("aio,abi->aob", w, x), (w, x)),
+        "weight gradient from batch-first x and features-first dy_t (ditto)": (
+            lambda x, dyt: jnp.einsum("abi,aob->aio", x, dyt), (x, dyt)),
     }
     flops = 2 * AGENTS * BATCH * N_IN * N_OUT
     a = jax.random.normal(k[0], (GEMM_N, GEMM_N))
