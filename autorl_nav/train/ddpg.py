@@ -90,7 +90,7 @@ def bootstrap_discount(cfg: TrainConfig, hp: Hparams, b: Batch) -> jax.Array:
 
 def network_inputs(cfg: TrainConfig, b: Batch) -> tuple[jax.Array, jax.Array]:
     """(obs_dim, B) scaled obs and next_obs of a batch, features first. The barrier makes XLA write them transposed;
-    else it folds the transpose into the products, whose batch-first operands run the first layers 1.2-1.4 x slower
+    else it folds the transpose into the products, whose batch-first operands run the first layers 1.2-1.5 x slower
     on the CPU."""
     scale = jnp.asarray(obs_scale(cfg.env))
     return jax.lax.optimization_barrier((jnp.swapaxes(b.obs * scale, -1, -2), jnp.swapaxes(b.next_obs * scale, -1, -2)))
@@ -100,7 +100,8 @@ def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: 
                   learn: jax.Array | bool = True, inputs: tuple | None = None) -> tuple[AgentState, jax.Array]:
     """One DDPG gradient step on batch b (n-step returns when cfg.n_step > 1), with TD3's target-policy smoothing
     when hp.target_noise > 0 (noise from key); applied where learn, and where losses and parameters stay finite
-    (else the agent is marked diverged). Returns (state, (critic_loss, actor_loss, q_mean), zeros unless learn)."""
+    (else the agent is marked diverged); inputs, if given, are network_inputs(cfg, b) computed beforehand.
+    Returns (state, (critic_loss, actor_loss, q_mean), zeros unless learn)."""
     obs, next_obs = network_inputs(cfg, b) if inputs is None else inputs
     norm = jnp.maximum(b.weight.sum(), 1.0)
     next_a = jnp.tanh(mlp_features_first(st.actor_target, next_obs)) + target_smoothing(hp, key, (cfg.batch_size, 2)).T
