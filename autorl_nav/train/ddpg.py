@@ -89,9 +89,9 @@ def bootstrap_discount(cfg: TrainConfig, hp: Hparams, b: Batch) -> jax.Array:
 
 
 def network_inputs(cfg: TrainConfig, b: Batch) -> tuple[jax.Array, jax.Array]:
-    """(obs_dim, B) scaled obs and next_obs of a batch, features first. The barrier makes XLA write them transposed;
-    else it folds the transpose into the products, whose batch-first operands run the first layers 1.2-1.5 x slower
-    on the CPU."""
+    """(..., obs_dim, B) scaled obs and next_obs of a batch (or a stack of them), features first. The barrier makes
+    XLA write them transposed; else it folds the transpose into the products, whose batch-first operands run the
+    first layers 1.2-1.5 x slower on the CPU."""
     scale = jnp.asarray(obs_scale(cfg.env))
     return jax.lax.optimization_barrier((jnp.swapaxes(b.obs * scale, -1, -2), jnp.swapaxes(b.next_obs * scale, -1, -2)))
 
