@@ -27,6 +27,7 @@ from autorl_nav.policies.networks import mlp_flops  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
 from autorl_nav.train.devices import placed_like, spread, use_cpu_cores  # noqa: E402
+from autorl_nav.train.huge_pages import advise_huge_pages  # noqa: E402
 from autorl_nav.train.loop import _init, agent_sharding, run_chunk, worlds  # noqa: E402
 
 MAP = "train_gdc3_wing"
@@ -134,23 +135,26 @@ def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
     hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
     world = spread(world, sharding, replicate=True)
     st = _init(cfg.for_chunk(), hp, world, keys, sharding)  # the static arguments train() gives it
+    advise_huge_pages(st.replay)  # as train() does
     t = time.perf_counter()
     st, _ = run_chunk(cfg, hp, world, st, sharding)
     jax.block_until_ready(st)
     compile_s = time.perf_counter() - t
     st, fresh = time_calls(cfg, hp, world, st, sharding)
     st = placed_like(prefill(st, cfg), st)  # placed as the chunk returns it, so no call compiles again
+    huge = advise_huge_pages(st.replay)  # as train() does after loading a checkpoint
     st, full = time_calls(cfg, hp, world, st, sharding)
     failed = int(np.asarray(st.diverged).sum())
     per_call_steps = k * ITERS_PER_CALL * cfg.n_envs
     per_call_updates = k * ITERS_PER_CALL * cfg.updates_per_iter
     log(f"{cfg.update_backend} {cfg.replay_dtype} K={k}: compile+first call {compile_s:.1f} s; fresh-buffer calls {[round(x, 2) for x in fresh]} s; "
-        f"full-buffer calls {[round(x, 2) for x in full]} s; diverged agents {failed}")
+        f"full-buffer calls {[round(x, 2) for x in full]} s; diverged agents {failed}; "
+        f"replay on huge pages {huge / 2**30:.2f} GiB")
     return dict(env_steps_per_s=per_call_steps / min(full), updates_per_s=per_call_updates / min(full),
                 env_steps_per_s_median=per_call_steps / statistics.median(full),
                 updates_per_s_median=per_call_updates / statistics.median(full),
                 env_steps_per_s_fresh_buffer=per_call_steps / min(fresh),
-                updates_per_s_fresh_buffer=per_call_updates / min(fresh), compile_s=compile_s)
+                updates_per_s_fresh_buffer=per_call_updates / min(fresh), compile_s=compile_s, huge_page_bytes=huge)
 
 
 def bench_sb3(cfg: TrainConfig) -> dict:
@@ -226,7 +230,7 @@ def main() -> None:
                 **{k: sig(v) for k, v in sb3.items() if k.startswith("sb3_env_steps_per_s_torch")},
                 "updates_per_iter": cfg.updates_per_iter, "n_envs": cfg.n_envs, "batch": cfg.batch_size,
                 "sb3_n_envs": sb3["sb3_n_envs"], "sb3_gradient_steps": sb3["sb3_gradient_steps"],
-                "buffer_size": cfg.buffer_size, "compile_s": sig(o["compile_s"]),
+                "buffer_size": cfg.buffer_size, "compile_s": sig(o["compile_s"]), "replay_huge_page_bytes": o["huge_page_bytes"],
                 "jax_version": jax.__version__, "torch_version": torch.__version__, "cpu_count": os.cpu_count(),
                 "load_avg_1m_at_start": sig(load)}
         print(json.dumps(line), flush=True)

@@ -180,3 +180,20 @@ def _agents_per_device(tree) -> set:
     """The distinct (agents on device 0, on device 1, ...) over tree's leaves that hold data (XLA copies zero-size
     arrays, such as an empty crowd's, to every device whatever it is asked)."""
     return {tuple(s.data.shape[0] for s in a.addressable_shards) for a in jax.tree.leaves(tree) if a.size}
+
+
+def _addresses(tree):
+    """Every buffer address of tree's array leaves (all shards)."""
+    return sorted(s.data.unsafe_buffer_pointer() for x in jax.tree.leaves(tree) for s in x.addressable_shards
+                  if not jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key))
+
+
+def test_the_replay_buffers_advised_to_use_huge_pages_are_those_training_ends_with(tmp_path, room_world, monkeypatch):
+    """train() advises the replay memories once, after creating or loading them; each chunk donates the state, so
+    the buffers it advised stay in place for the whole run (fresh and resumed)."""
+    advised = []
+    monkeypatch.setattr(loop, "advise_huge_pages", lambda tree: advised.append(_addresses(tree)) or 0)
+    res = _run(tmp_path, room_world)
+    assert len(advised) == 1 and advised[0] == _addresses(res.state.replay)
+    resumed = _run(tmp_path, room_world, resume=True)
+    assert len(advised) == 2 and advised[1] == _addresses(resumed.state.replay)

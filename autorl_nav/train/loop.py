@@ -20,6 +20,7 @@ from autorl_nav.sim.grid import WorldConfig, cache_dir
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.ddpg import AgentState, chunk, init_agent
 from autorl_nav.train.devices import placed_like, population_sharding, spread
+from autorl_nav.train.huge_pages import advise_huge_pages
 from autorl_nav.train.run_dir import RunDir
 from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
 
@@ -136,6 +137,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     if run is not None and resume and run.has_checkpoint():
         loaded, history = run.load(state)
         state = placed_like(loaded, state)
+    advise_huge_pages(state.replay)  # kept for the whole run: every chunk donates the state, so buffers stay put
     per_chunk = cfg.iters_per_chunk * cfg.n_envs
     n_chunks = -(-cfg.total_steps // per_chunk)
     done_chunks = int(np.asarray(state.steps)[0]) // per_chunk
