@@ -73,3 +73,15 @@ def test_a_bad_setting_is_refused_naming_the_variable(monkeypatch):
     monkeypatch.setenv(ENV_VAR, "yes")
     with pytest.raises(ValueError, match=ENV_VAR):
         advise_huge_pages(big(3, rows=1))
+
+
+def test_training_with_a_bad_setting_fails_before_writing_its_run_directory(monkeypatch, tmp_path, room_world):
+    from autorl_nav.train import loop
+    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
+
+    monkeypatch.setenv(ENV_VAR, "on")
+    cfg = make_train_config("p2p", total_steps=100)
+    with pytest.raises(ValueError, match=ENV_VAR):
+        loop.train(cfg, stack_hparams([make_hparams("p2p")]), jax.random.split(jax.random.key(0), 1),
+                   out_dir=tmp_path / "run", world=room_world, progress=False)
+    assert not (tmp_path / "run").exists()

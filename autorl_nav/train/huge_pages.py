@@ -1,6 +1,6 @@
 """Transparent huge pages for the replay memories: on Linux, ask the kernel to back each large CPU buffer with 2 MiB
 pages, so that the batches' random reads from a 10⁶-transition memory stop missing the TLB on nearly every row
-(bench/README.md, "Huge pages for the replay memory": about 1.05 × more updates per second with a full memory).
+(bench/README.md, "Huge pages for the replay memory": about 1.04 × more updates per second with a full memory).
 
 Safe to call on any tree, any number of times: it skips small, non-CPU and key leaves, does nothing off Linux or
 with AUTORL_NAV_HUGE_PAGES=0, and never changes a value. Where the kernel has THP set to `never`, or is older than
@@ -43,14 +43,19 @@ def _cpu_buffers(tree):
                 yield data.unsafe_buffer_pointer(), data.nbytes
 
 
+def huge_pages_enabled() -> bool:
+    """Whether $AUTORL_NAV_HUGE_PAGES asks for the advice (unset or 1: yes, 0: no); ValueError naming it otherwise."""
+    setting = os.environ.get(ENV_VAR, "1").strip()
+    if setting not in ("0", "1", ""):
+        raise ValueError(f"{ENV_VAR} must be 1 (advise huge pages, the default) or 0 (do not), got {setting!r}")
+    return setting != "0"
+
+
 def advise_huge_pages(tree) -> int:
     """Bytes of tree's large CPU buffers now advised to use huge pages (MADV_HUGEPAGE, then MADV_COLLAPSE to
     rebuild the pages already written); 0 where it does nothing. Each buffer's first and last partial 2 MiB keep
     small pages."""
-    setting = os.environ.get(ENV_VAR, "1").strip()
-    if setting not in ("0", "1", ""):
-        raise ValueError(f"{ENV_VAR} must be 1 (advise huge pages, the default) or 0 (do not), got {setting!r}")
-    madvise = None if setting == "0" else _madvise()
+    madvise = _madvise() if huge_pages_enabled() else None
     if madvise is None:
         return 0
     advised = 0

@@ -20,7 +20,7 @@ from autorl_nav.sim.grid import WorldConfig, cache_dir
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.ddpg import AgentState, chunk, init_agent
 from autorl_nav.train.devices import placed_like, population_sharding, spread
-from autorl_nav.train.huge_pages import advise_huge_pages
+from autorl_nav.train.huge_pages import advise_huge_pages, huge_pages_enabled
 from autorl_nav.train.run_dir import RunDir
 from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
 
@@ -116,6 +116,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     agents are spread over the JAX devices when their count divides K (devices.use_cpu_cores: one CPU device per
     core); each device then compiles for its share of K, so results agree with one device's to float32 rounding."""
     enable_compilation_cache()
+    huge_pages_enabled()  # a bad AUTORL_NAV_HUGE_PAGES fails before anything is written
     if cfg.update_backend == "torch" and importlib.util.find_spec("torch") is None:
         raise ValueError("TrainConfig.update_backend 'torch' needs PyTorch: pip install torch==2.13.0 (CPU build)")
     if checkpoint_every_s is not None and not checkpoint_every_s >= 0:
