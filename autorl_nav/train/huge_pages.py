@@ -62,6 +62,8 @@ def advise_huge_pages(tree) -> int:
     for addr, size in _cpu_buffers(tree):
         start, end = -(-addr // HUGE) * HUGE, (addr + size) // HUGE * HUGE
         if end > start and madvise(start, end - start, MADV_HUGEPAGE) == 0:
-            madvise(start, end - start, MADV_COLLAPSE)  # fails harmlessly before Linux 6.1 or with THP off
+            # MADV_COLLAPSE fails before Linux 6.1, with THP off, or over pages not written yet; pages written
+            # later then fault in huge, and khugepaged rebuilds the rest in its own time
+            madvise(start, end - start, MADV_COLLAPSE)
             advised += end - start
     return advised
