@@ -1,5 +1,7 @@
 """Transparent huge pages for large CPU buffers: the kernel backs them with 2 MiB pages, values untouched."""
 
+import platform
+import re
 import sys
 from pathlib import Path
 
@@ -12,8 +14,17 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from autorl_nav.train.huge_pages import ENV_VAR, HUGE, MIN_BYTES, advise_huge_pages
 
 THP = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+
+
+def _kernel() -> tuple[int, int]:
+    """(major, minor) of the running Linux kernel."""
+    major, minor = re.match(r"(\d+)\.(\d+)", platform.release()).groups()
+    return int(major), int(minor)
+
+
 needs_thp = pytest.mark.skipif(not sys.platform.startswith("linux") or not THP.exists()
-                               or "[never]" in THP.read_text(), reason="no transparent huge pages here")
+                               or "[never]" in THP.read_text() or _kernel() < (6, 1),
+                               reason="no transparent huge pages or no MADV_COLLAPSE (Linux 6.1) here")
 
 
 def huge_kib_at(addr: int) -> int:
