@@ -207,11 +207,16 @@ def main() -> None:
     gemm = gemm_gflops()
     log(f"FLOPs per update: analytic {flops / 1e6:.2f} M, XLA cost analysis {flops_xla / 1e6:.2f} M; "
         f"GEMM jax {gemm['jax']:.0f}, torch {gemm['torch']:.0f} GFLOP/s")
-    ours = {(b, d, k): bench_ours(k, dataclasses.replace(cfg, update_backend=b, replay_dtype=d), world)
-            for b, d, k in RUNS}
+    # the machine is shared: the GEMM is measured again after each population and after SB3, and the best of all
+    # sittings is the peak, so that a slow minute of the GEMM cannot inflate the mfu
+    sittings, ours = [gemm], {}
+    for b, d, k in RUNS:
+        ours[b, d, k] = bench_ours(k, dataclasses.replace(cfg, update_backend=b, replay_dtype=d), world)
+        sittings.append(gemm_gflops())
     sb3 = bench_sb3(cfg)
-    again = gemm_gflops()  # the machine is shared: keep the best GEMM of the two sittings
-    gemm = {n: max(gemm[n], again[n]) for n in gemm}
+    sittings.append(gemm_gflops())
+    log("GEMM sittings (jax/torch GFLOP/s): " + ", ".join(f"{g['jax']:.0f}/{g['torch']:.0f}" for g in sittings))
+    gemm = {n: max(g[n] for g in sittings) for n in gemm}
     peak = max(gemm.values())
     for b, d, k in ours:
         o = ours[b, d, k]
