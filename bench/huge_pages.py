@@ -29,18 +29,14 @@ def main() -> None:
     import jax
     import train_throughput as tt
 
-    from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams
-    from autorl_nav.train.devices import placed_like, spread
+    from autorl_nav.train.config import make_train_config
+    from autorl_nav.train.devices import placed_like
     from autorl_nav.train.huge_pages import advise_huge_pages
-    from autorl_nav.train.loop import _init, agent_sharding, run_chunk, worlds
+    from autorl_nav.train.loop import run_chunk, worlds
 
     cfg = make_train_config("p2p", learning_starts=0, iters_per_chunk=ITERS_PER_CALL)
     world, _ = worlds(cfg)
-    hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (1 + 0.1 * i)) for i in range(k)])
-    sharding = agent_sharding(cfg, k)
-    hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
-    world = spread(world, sharding, replicate=True)
-    first = _init(cfg.for_chunk(), hp, world, keys, sharding)
+    hp, world, first, sharding = tt.population(k, cfg, world)
     first, _ = run_chunk(cfg, hp, world, first, sharding)  # compiles
     full = placed_like(tt.prefill(first, cfg), first)
     del first

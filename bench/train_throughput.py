@@ -128,13 +128,19 @@ def time_calls(cfg, hp, world, st, sharding):
     return st, ts
 
 
-def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
-    """Env steps and updates per second of a K-agent population (totals over the population), after compilation."""
+def population(k: int, cfg: TrainConfig, world):
+    """A K-agent population (learning rates spread by 10 % steps) as train() builds it: (hparams, world, fresh state,
+    sharding), each placed along the sharding train() splits it by."""
     hp = stack_hparams([make_hparams("p2p", actor_lr=3e-4 * (1 + 0.1 * i)) for i in range(k)])
-    sharding = agent_sharding(cfg, k)  # as train() splits it
+    sharding = agent_sharding(cfg, k)
     hp, keys = spread((hp, jax.random.split(jax.random.key(0), k)), sharding)
     world = spread(world, sharding, replicate=True)
-    st = _init(cfg.for_chunk(), hp, world, keys, sharding)  # the static arguments train() gives it
+    return hp, world, _init(cfg.for_chunk(), hp, world, keys, sharding), sharding  # train()'s static arguments
+
+
+def bench_ours(k: int, cfg: TrainConfig, world) -> dict:
+    """Env steps and updates per second of a K-agent population (totals over the population), after compilation."""
+    hp, world, st, sharding = population(k, cfg, world)
     advise_huge_pages(st.replay)  # as train() does
     t = time.perf_counter()
     st, _ = run_chunk(cfg, hp, world, st, sharding)
