@@ -107,6 +107,14 @@ def test_stacks_need_the_mirrored_frame_slots():
         sample(rb._replace(count=jnp.int32(10)), jax.random.key(0), 8, history=3)
 
 
+def test_a_memory_too_long_for_int32_frame_offsets_is_refused():
+    rb = jax.eval_shape(lambda: init_replay(1, 2**31 // 66, 66, history=3))  # shapes only: nothing is allocated
+    with pytest.raises(ValueError, match="int32 offsets.*buffer_size"):
+        jax.eval_shape(lambda r: sample(r, jax.random.key(0), 8, history=3), rb)
+    fits = jax.eval_shape(lambda: init_replay(1, 2**31 // 66 - 3, 66, history=3))  # the largest memory that fits
+    assert jax.eval_shape(lambda r: sample(r, jax.random.key(0), 8, history=3), fits).obs.shape == (8, 198)
+
+
 @pytest.mark.parametrize("frame_dtype", ["float16", "float32"])
 def test_replay_memory_of_16_paper_p2p_agents_fits_in_12_gb(frame_dtype):
     frame_dim = make_config("p2p").frame_dim
