@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autorl_nav.env.config import make_config
-from autorl_nav.train.config import TrainConfig, make_hparams, stack_hparams
+from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams
 from autorl_nav.train.ddpg import chunk, collect, init_agent, iteration, target_smoothing, update
 from autorl_nav.train.replay import Replay, _stack, init_replay, replay_bytes, sample
 from autorl_nav.policies.networks import critic_apply, obs_scale
@@ -113,6 +113,10 @@ def test_a_memory_too_long_for_int32_frame_offsets_is_refused():
         jax.eval_shape(lambda r: sample(r, jax.random.key(0), 8, history=3), rb)
     fits = jax.eval_shape(lambda: init_replay(1, 2**31 // 66 - 3, 66, history=3))  # the largest memory that fits
     assert jax.eval_shape(lambda r: sample(r, jax.random.key(0), 8, history=3), fits).obs.shape == (8, 198)
+    frame_dim = make_config("p2p").frame_dim
+    with pytest.raises(ValueError, match="TrainConfig.buffer_size out of range"):
+        make_train_config("p2p", n_envs=1, buffer_size=2**31 // frame_dim)
+    assert make_train_config("p2p", n_envs=1, buffer_size=2**31 // frame_dim - 3).capacity_per_env > 0
 
 
 @pytest.mark.parametrize("frame_dtype", ["float16", "float32"])

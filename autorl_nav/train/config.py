@@ -51,7 +51,8 @@ class TrainConfig:
             "critic_joint": len(self.critic_joint) >= 1 and min(self.critic_joint) >= 1,
             "n_envs": self.n_envs >= 1,
             "batch_size": self.batch_size >= 1,
-            "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2),
+            "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2)
+            and (self.capacity_per_env + self.env.history - 1) * self.env.frame_dim < 2**31,  # int32 frame offsets
             "replay_dtype": self.replay_dtype in REPLAY_DTYPES,
             "updates_per_iter": self.updates_per_iter >= 0,
             "n_step": 1 <= self.n_step <= 20,
