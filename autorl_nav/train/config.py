@@ -10,6 +10,7 @@ import jax.numpy as jnp
 
 from autorl_nav.env.config import EnvConfig, EnvParams, make_config, make_params
 from autorl_nav.policies.networks import BIAS_INITS
+from autorl_nav.train.replay import frame_offsets_fit
 
 PAPER_WIDTHS = {
     "p2p": dict(actor_widths=(50, 20, 10), critic_embed=(50, 20), critic_joint=(10, 10)),
@@ -52,7 +53,7 @@ class TrainConfig:
             "n_envs": self.n_envs >= 1,
             "batch_size": self.batch_size >= 1,
             "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2)
-            and (self.capacity_per_env + self.env.history - 1) * self.env.frame_dim < 2**31,  # int32 frame offsets
+            and frame_offsets_fit(self.capacity_per_env, self.env.frame_dim, self.env.history),
             "replay_dtype": self.replay_dtype in REPLAY_DTYPES,
             "updates_per_iter": self.updates_per_iter >= 0,
             "n_step": 1 <= self.n_step <= 20,

@@ -38,6 +38,11 @@ def replay_bytes(n_envs: int, capacity: int, frame_dim: int, history: int = 1, a
     return n_envs * ((capacity + history - 1) * frame_bytes + capacity * (4 * act_dim + 4 + 1 + 1 + 4))
 
 
+def frame_offsets_fit(capacity: int, frame_dim: int, history: int = 1) -> bool:
+    """Whether every value of an environment's frames (capacity + history - 1 slots) has an int32 offset."""
+    return (capacity + history - 1) * frame_dim < 2**31
+
+
 def add(rb: Replay, frame: jax.Array, action: jax.Array, reward: jax.Array, terminated: jax.Array,
         valid: jax.Array, start: jax.Array) -> Replay:
     """Write one step of every environment: (E, frame_dim), (E, act_dim), (E,), (E,), (E,), (E,)."""
@@ -67,14 +72,14 @@ class Batch(NamedTuple):
 def _stack(rb: Replay, env: jax.Array, step: jax.Array, history: int) -> jax.Array:
     """(B, history * frame_dim) float32 observations ending at step numbers (B,), repeating their episode's first
     frame. Each is one contiguous run of an environment's frames, sliced from their flat (slots * frame_dim) view
-    (alone, XLA's CPU gather copies such a run 2.5 x faster than the same floats as a (history, frame_dim) block; a
+    (alone, XLA's CPU gather copies such a run about 3 x faster than the same floats as a (history, frame_dim) block; a
     row-wise gather costs more still)."""
     n_envs, slots, frame_dim = rb.frames.shape
     cap = rb.rewards.shape[1]
     if slots < cap + history - 1:
         raise ValueError(f"replay frames have {slots} slots for capacity {cap}: stacks of {history} "
                          f"need {history - 1} mirrored slots (init_replay(..., history={history}))")
-    if slots * frame_dim >= 2**31:
+    if not frame_offsets_fit(slots, frame_dim):
         raise ValueError(f"replay frames of {slots} slots x {frame_dim} values per environment exceed int32 offsets: "
                          "use more environments or a smaller buffer_size")
     oldest = step - (history - 1)  # (B,) step number of each stack's oldest frame
