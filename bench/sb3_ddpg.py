@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from stable_baselines3 import DDPG
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
@@ -158,8 +159,10 @@ def sb3_ddpg(cfg: TrainConfig, hp: Hparams, make_env: Callable[[], gym.Env], n_e
     else:
         raise ValueError(f"nets must be 'ours' or 'stock' (the latter without the tanh-input penalty), not {nets!r}")
     noise = NormalActionNoise(np.zeros(2), np.full(2, float(hp.explore_sigma)))  # SB3 adds it in [-1, 1], as ours
-    return DDPG(policy, make_vec_env(make_env, n_envs=n_envs, seed=seed), learning_rate=float(hp.critic_lr),
-                batch_size=cfg.batch_size, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
-                gamma=float(hp.gamma), tau=float(hp.tau), n_steps=cfg.n_step, train_freq=1,
-                gradient_steps=cfg.updates_per_iter * n_envs // cfg.n_envs, action_noise=noise,
-                policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+    model = DDPG(policy, make_vec_env(make_env, n_envs=n_envs, seed=seed), learning_rate=float(hp.critic_lr),
+                 batch_size=cfg.batch_size, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
+                 gamma=float(hp.gamma), tau=float(hp.tau), n_steps=cfg.n_step, train_freq=1,
+                 gradient_steps=cfg.updates_per_iter * n_envs // cfg.n_envs, action_noise=noise,
+                 policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # else every learn() leaves an empty /tmp/SB3-<date>
+    return model

@@ -107,3 +107,13 @@ def test_the_penalized_tanh_adds_our_tanh_input_penalty_to_the_actor_loss():
     for a, b in zip(penalized, explicit):
         torch.testing.assert_close(a, b)
     assert not all(torch.allclose(a, b) for a, b in zip(penalized, plain))
+
+
+def test_learning_writes_no_log_folder(tmp_path, monkeypatch):
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))  # where SB3 puts its SB3-<date> folder when unconfigured
+    cfg = make_train_config("p2p", batch_size=16, buffer_size=512, learning_starts=8, n_envs=4, updates_per_iter=4,
+                            actor_widths=(7, 6, 5), critic_embed=(9, 4), critic_joint=(8, 3))
+    model = _model(cfg)
+    model.learn(32)
+    assert model.num_timesteps == 32
+    assert list(tmp_path.glob("SB3-*")) == []
