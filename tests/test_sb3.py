@@ -10,8 +10,10 @@ from autorl_nav.sim.procedural import empty_room
 sb3 = pytest.importorskip("stable_baselines3")
 
 
-def test_td3_trains_a_few_thousand_steps_on_p2p():
+def test_td3_trains_a_few_thousand_steps_on_p2p(tmp_path, monkeypatch):
     import torch
+
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))  # SB3's unconfigured logger makes its SB3-<date> folder here
 
     torch.set_num_threads(1)
     env = gym.make("autorl_nav/P2P-v0", map=empty_room(10, 10))
