@@ -216,19 +216,41 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that ends each option's line with its default, where it has one (not None, False or [])."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        """The option's help, with ' (default: ...)' unless it has no default worth showing."""
+        if action.default is None or action.default is False or action.default == []:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser (and subcommand parsers) whose help shows the defaults."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="autorl-nav", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from autorl_nav import __version__
+
+    parser = _Parser(prog="autorl-nav", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True,
+                                help="what to do; autorl-nav COMMAND --help lists its options")
     demo = sub.add_parser("demo", help="random vs straight-to-goal policy in a building, with a trajectory picture")
     demo.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
-    demo.add_argument("--task", choices=("p2p", "pf"), default="p2p")
-    demo.add_argument("--episodes", type=int, default=6)
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
+    demo.add_argument("--episodes", type=int, default=6, help="episodes per policy (the same ones for each)")
+    demo.add_argument("--seed", type=int, default=0, help="seeds the episodes and their noise")
     demo.add_argument("--out", default="demo_out", help="output directory")
     demo.set_defaults(fn=_cmd_demo)
     tr = sub.add_parser("train", help="train DDPG agents (one per seed) and write a run directory")
-    tr.add_argument("--task", choices=("p2p", "pf"), default="p2p")
+    tr.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
     tr.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     tr.add_argument("--preset", choices=("default", "paper"), default="default", help="reward and shaping preset")
     tr.add_argument("--steps", type=int, default=400_000, help="env steps per agent")
@@ -236,7 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="agents trained side by side, seeds seed..seed+N-1 (a multiple of the core count uses every core)")
     tr.add_argument("--seed", type=int, default=0, help="first seed")
     tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
-    tr.add_argument("--buffer-size", type=int, default=1_000_000, help="replay transitions per agent")
+    tr.add_argument("--buffer-size", type=int, default=1_000_000, 
+                    help="replay transitions per agent, kept in memory and in the checkpoint: 282 bytes each for P2P, "
+                         "290 for PF (float32), so the default costs about 850 MB for 3 P2P agents")
     tr.add_argument("--replay-dtype", choices=("float32", "float16"), default="float32",
                     help="how the replay memory stores observation frames (float16: half the memory, rounded to 11 bits)")
     tr.add_argument("--eval-every", type=int, default=50_000, help="env steps per agent between evaluations")
@@ -248,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--n-step", type=int,
                     help="n-step returns, 1 to 20 (default 3; 1: DDPG's one-step target, as in the paper)")
     tr.add_argument("--bias-init", choices=("fan_in", "zero"), default="fan_in",
-                    help="hidden-layer biases at init: uniform +-1/sqrt(fan-in) (DDPG paper; default) or 0 (TF-Agents)")
+                    help="hidden-layer biases at init: uniform +-1/sqrt(fan-in) (DDPG paper) or 0 (TF-Agents)")
     tr.add_argument("--minutes", type=float, help="wall-clock budget: evaluate and stop after this long")
     tr.add_argument("--checkpoint-minutes", type=float, default=10.0,
                     help="rewrite the checkpoint (replay memories included) at the first evaluation this long after "
@@ -257,13 +281,14 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     tr.set_defaults(fn=_cmd_train)
     se = sub.add_parser("search", help="AutoRL: search the reward (phase 1), then the network widths (phase 2)")
-    se.add_argument("--task", choices=("p2p", "pf"), default="p2p")
+    se.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
     se.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     se.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
                     help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster)")
     se.add_argument("--storage", help="Optuna storage URL (default: sqlite file study.db in --out)")
     se.add_argument("--study", default="autorl", help="study name prefix (phases are <study>-phase1, -phase2)")
-    se.add_argument("--executor", choices=("local", "ray"), default="local")
+    se.add_argument("--executor", choices=("local", "ray"), default="local",
+                    help="where trials train: local processes (--workers) or a Ray cluster (--address; needs ray)")
     se.add_argument("--workers", type=int, default=1, help="local executor: worker processes (1: this process)")
     se.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     se.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
@@ -297,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--transitions", type=int, default=100_000, help="training transitions")
     bc.add_argument("--test", type=int, default=10_000, help="held-out test transitions")
     bc.add_argument("--epochs", type=int, default=300, help="epochs of 20 batches of 512")
-    bc.add_argument("--seed", type=int, default=0)
+    bc.add_argument("--seed", type=int, default=0, help="seeds the episodes, the split and the fit")
     bc.add_argument("--out", default="bc_p2p", help="policy file stem (writes .npz and .json)")
     bc.set_defaults(fn=_cmd_bc)
     ev = sub.add_parser("evaluate", help="the paper's evaluation: policies x buildings x sweeps, a results table, "
@@ -317,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True, help="results directory; an existing one is resumed")
     ev.set_defaults(fn=_cmd_evaluate)
     rep = sub.add_parser("report", help="write report.md and report.html of an evaluation directory")
-    rep.add_argument("dir")
+    rep.add_argument("dir", help="an evaluation's results directory (autorl-nav evaluate --out)")
     rep.set_defaults(fn=_cmd_report)
     ex = sub.add_parser("export", help="write a saved policy as an ONNX model (obs -> (v, omega))")
     ex.add_argument("policy", help="bundled name (bc, ddpg-hand, ddpg-hand-pf), saved policy file, or autorl:RUN_DIR")
@@ -327,9 +352,9 @@ def build_parser() -> argparse.ArgumentParser:
     maps.set_defaults(fn=_cmd_maps)
     render = sub.add_parser("render", help="write a rendered frame of an environment to a PNG")
     render.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
-    render.add_argument("--task", choices=("p2p", "pf"), default="p2p")
-    render.add_argument("--seed", type=int, default=0)
-    render.add_argument("--out", default="frame.png")
+    render.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
+    render.add_argument("--seed", type=int, default=0, help="seeds the episode drawn")
+    render.add_argument("--out", default="frame.png", help="PNG file to write")
     render.set_defaults(fn=_cmd_render)
     return parser
 
