@@ -16,6 +16,7 @@ from autorl_nav.env.state import EnvState, P2PState
 from autorl_nav.env.tasks.point_to_point import GOAL_CANDIDATES
 from autorl_nav.sim.grid import World
 from autorl_nav.sim.lidar import beam_angles
+from autorl_nav.sim.pedestrians import Crowd
 
 F32 = np.float32
 _EPS_CELLS = F32(1e-4)  # step just past a cell boundary [cells], as in sim/lidar.py
@@ -116,6 +117,7 @@ class NumpyP2P:
 
     def __init__(self, cfg: EnvConfig, params: EnvParams, world: World):
         assert cfg.task == "p2p", "only the point-to-point task is implemented"
+        assert cfg.n_pedestrians == 0, "pedestrians are not implemented"
         self.cfg = cfg
         self.p = EnvParams(*(np.asarray(v) for v in params))
         self.w = np_world(world)
@@ -136,7 +138,7 @@ class NumpyP2P:
         return EnvState(
             pose=np.concatenate([start, heading[:, None]], -1), velocity=np.zeros((b, 2), F32),
             task=P2PState(goal=goal, remaining=remaining, reached_eval=remaining <= p.eval_goal_radius),
-            frames=np.zeros((b, self.cfg.history, self.cfg.frame_dim), F32), t=np.zeros(b, np.int32),
+            crowd=empty_crowd(b), frames=np.zeros((b, self.cfg.history, self.cfg.frame_dim), F32), t=np.zeros(b, np.int32),
             collided=np.zeros(b, bool), done=np.zeros(b, bool))
 
     def reset(self, rng: np.random.Generator, b: int) -> tuple[EnvState, np.ndarray]:
@@ -211,11 +213,19 @@ class NumpyP2P:
         return state.frames.reshape(len(state.frames), -1)
 
 
-def _scatter(state: EnvState, idx: np.ndarray, fresh: EnvState) -> EnvState:
-    """state with the envs at idx replaced by fresh (len(idx),) ones."""
-    def put(a, b):
-        a = a.copy()
-        a[idx] = b
-        return a
-    return EnvState(*(put(a, b) if not isinstance(a, tuple) else P2PState(*map(put, a, b))
-                      for a, b in zip(state, fresh)))
+def empty_crowd(b: int) -> Crowd:
+    """(b,) crowds of no pedestrian slots (M = 0): EnvConfig.n_pedestrians' default."""
+    pair, one = np.zeros((b, 0, 2), F32), np.zeros((b, 0), F32)
+    slot = np.zeros((b, 0), np.int32)
+    return Crowd(pos=pair, vel=pair, speed0=one, radius=one, src=slot, dst=slot, wp=slot,
+                 active=np.zeros((b, 0), bool))
+
+
+def _scatter(state, idx: np.ndarray, fresh):
+    """state (an EnvState, or any of its NamedTuple fields) with the envs at idx replaced by fresh (len(idx),)
+    ones."""
+    if isinstance(state, tuple):
+        return type(state)(*(_scatter(a, idx, b) for a, b in zip(state, fresh)))
+    out = state.copy()
+    out[idx] = fresh
+    return out

@@ -1,6 +1,7 @@
 """P2P simulator throughput (JAX vmap+scan vs NumPy) and lidar accuracy on willow_garage; prints one JSON line.
 
-Run from the repository root: python bench/sim_throughput.py   (progress goes to stderr)
+Run from the repository root: python bench/sim_throughput.py [--smoke]   (progress goes to stderr; --smoke: tiny
+sizes, a few seconds after the compiles, the same JSON line, whose figures mean nothing)
 """
 
 from __future__ import annotations
@@ -28,11 +29,13 @@ from autorl_nav.sim.maps import load_map  # noqa: E402
 from numpy_step import NumpyP2P  # noqa: E402
 from tests.reference.lidar_ref import exact_scan  # noqa: E402
 
+SMOKE = "--smoke" in sys.argv[1:]  # tests/test_bench_smoke.py: the script runs and prints its line
 MAP = "willow_garage"
-BATCH = 1024
-JAX_STEPS, JAX_REPEATS = 100, 10  # scan length per jit call [steps], timed calls
-NP_STEPS, NP_REPEATS, NP_WARMUP = 20, 5, 2  # NumPy steps per timed block, timed blocks, untimed steps first
-LIDAR_POSES = 500
+BATCH = 32 if SMOKE else 1024
+JAX_STEPS, JAX_REPEATS = (5, 2) if SMOKE else (100, 10)  # scan length per jit call [steps], timed calls
+NP_STEPS, NP_REPEATS, NP_WARMUP = (2, 2, 1) if SMOKE else (20, 5, 2)  # NumPy steps per timed block, timed blocks,
+# untimed steps first
+LIDAR_POSES = 10 if SMOKE else 500
 ITERS_SWEEP = (8, 16, 24, 32, 48, 64)  # lidar_iters values whose error stats are reported too
 AGREE_TOL_M, AGREE_FRAC = 1e-3, 0.99  # NumPy vs JAX lidar: this fraction of beams within this tolerance [m]
 
