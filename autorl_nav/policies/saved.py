@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from autorl_nav.policies.saved_checks import bounds_problem, config_problem, meta_problem
+
 FORMAT = "autorl-nav-policy"
 VERSION = 1
 BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
@@ -238,12 +240,18 @@ class NumpyActor:
 
 
 def load_policy(path: str | Path) -> NumpyActor:
-    """The NumpyActor stored at path (with or without suffix); PolicyFileError naming the file if it is not sound."""
+    """The NumpyActor stored at path (with or without suffix), a bundled name or autorl:RUN_DIR; PolicyFileError
+    naming the file and field if it is not sound or not fit to drive the robot its config describes."""
+    path = policy_file(path)
     doc, arrays = read_pair(path, PolicyFileError, ("format", "version", "layers", "config", "sha256"))
     npz, js, _ = pair_paths(path)
     if doc["format"] != FORMAT or doc["version"] != VERSION or not isinstance(doc["config"], dict):
         raise PolicyFileError(f"{js}: format {doc['format']!r} version {doc['version']!r} with a config dict, "
                               f"expected {FORMAT!r} version {VERSION}")
+    meta = {} if doc.get("meta") is None else doc["meta"]
+    why = meta_problem(meta)
+    if why:
+        raise PolicyFileError(f"{js}: {why}")
     n = len(doc["layers"]) if isinstance(doc["layers"], list) else 0
     names = [f"layer_{i}_{p}" for i in range(n) for p in "wb"] + ["obs_scale", "action_low", "action_high"]
     missing, extra = sorted(set(names) - set(arrays)), sorted(set(arrays) - set(names))
@@ -259,10 +267,19 @@ def load_policy(path: str | Path) -> NumpyActor:
         why = f"layer shapes differ from {js.name}"
     if why or arrays["action_low"].shape != (2,) or arrays["action_high"].shape != (2,):
         raise PolicyFileError(f"{npz}: not an obs_dim -> 2 actor with (2,) action bounds: {why}")
+    bad = [k for k in names if not np.isfinite(arrays[k]).all()]
+    if bad:
+        raise PolicyFileError(f"{npz}: arrays {bad} hold NaN or inf")
+    cfg = dict(doc["config"])
+    why = config_problem(cfg, scale.shape[0])
+    if why:
+        raise PolicyFileError(f"{js}: {why}")
+    why = bounds_problem(arrays["action_low"], arrays["action_high"], cfg)
+    if why:
+        raise PolicyFileError(f"{npz}: {why}")
     for a in arrays.values():
         a.setflags(write=False)
-    return NumpyActor(layers, scale, arrays["action_low"], arrays["action_high"], dict(doc["config"]),
-                      dict(doc.get("meta") or {}))
+    return NumpyActor(layers, scale, arrays["action_low"], arrays["action_high"], cfg, dict(meta))
 
 
 def policy_file(spec: str | Path) -> Path:
