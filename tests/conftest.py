@@ -1,6 +1,7 @@
 """Shared fixtures: small worlds built once per session, and the tiny reference searches built once per test run;
-the slowest test modules are collected first, so that pytest-xdist's workers (pyproject: -n 2, one module at a
-time) finish together."""
+the tiers: tests marked `slow` (minutes each, end to end) run only with AUTORL_NAV_SLOW=1 or a -m expression that
+names `slow`; the slowest test modules are collected first, so that pytest-xdist's workers (pyproject: -n 2, one
+module at a time) finish together."""
 
 import os
 import tempfile
@@ -25,12 +26,29 @@ from autorl_nav.sim.procedural import empty_room, generate_office  # noqa: E402
 from tests.search_runs import shared_search  # noqa: E402
 
 ROOM_CFG = WorldConfig(path_min_m=5.0, path_max_m=10.0, n_paths=16)
+SLOW = os.environ.get("AUTORL_NAV_SLOW") == "1"  # both tiers (.ci/run sets it)
+REQUIRE_SERVICES = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: PostgreSQL and ROS must be tested
+# Minutes of a 2-worker run, both tiers (AUTORL_NAV_SLOW=1) / the default tier: the quick preset about 13 / 0, the
+# resume tests 11 / 6, the search tests 9 / 5, the learning test 5 / 0, the benchmarks' smoke runs 4 / 0, DDPG 4 / 4
 SLOWEST_FIRST = ("test_search_quick.py", "test_search_resume.py", "test_search.py", "test_learning.py",
-                 "test_ddpg.py")  # about 13 (when AUTORL_NAV_SLOW=1), 11, 9, 5 and 4 minutes of a 2-worker run
+                 "test_bench_smoke.py", "test_ddpg.py")
 
 
-def pytest_collection_modifyitems(items):
-    """Run the slowest modules first (a stable sort keeps every module's own order)."""
+def pytest_configure(config):
+    """CI asks for the services' tests (AUTORL_NAV_REQUIRE_SERVICES=1): they are slow, so the slow tier must run."""
+    if REQUIRE_SERVICES and not SLOW:
+        raise pytest.UsageError("AUTORL_NAV_REQUIRE_SERVICES=1 needs AUTORL_NAV_SLOW=1: the PostgreSQL, Ray and ROS "
+                                "tests are in the slow tier")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Skip the slow tier unless asked for; run the slowest modules first (a stable sort keeps every module's own
+    order)."""
+    if not SLOW and "slow" not in (config.getoption("markexpr") or ""):
+        skip = pytest.mark.skip(reason="slow tier: AUTORL_NAV_SLOW=1 python -m pytest runs it")
+        for item in items:
+            if item.get_closest_marker("slow"):
+                item.add_marker(skip)
     rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 

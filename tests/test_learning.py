@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from tests.search_runs import ROOT
 from tests.xla_level import default_level_env
@@ -53,6 +54,7 @@ def room_training(seeds: int = SEEDS) -> dict:
             "returns_finite": bool(np.isfinite(res.curves["shaped_return"]).all())}
 
 
+@pytest.mark.slow  # about 2.5 min
 def test_ddpg_reaches_90_percent_success_in_an_empty_room():
     """Measured after 60k steps: held-out success [0.89 0.70 1.00 0.95] on a 2-core AMD EPYC (2026-12-18). The
     test asserts that half of the seeds reach 0.9, that the mean reaches 0.8, and that none diverged. 16 seeds of

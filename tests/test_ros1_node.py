@@ -16,6 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 NEED = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: a missing ROS fails instead of skipping
+pytestmark = pytest.mark.slow  # a roscore and node processes
 
 
 def _free_port() -> int:

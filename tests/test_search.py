@@ -300,6 +300,7 @@ def test_a_study_of_another_search_is_refused(reference, tmp_path):
 
 
 # --- other storages and executors ------------------------------------------------------------------------------
+@pytest.mark.slow  # about 2 min
 def test_two_worker_processes_on_postgresql_resume_between_the_phases_to_the_same_trials(reference, tmp_path):
     """Same seed, same trials and objectives: a second search, its study on PostgreSQL (SQLite outside CI where no
     server is set), its jobs in two worker processes, stopped after phase 1 and resumed in a new process, repeats the
@@ -312,6 +313,7 @@ def test_two_worker_processes_on_postgresql_resume_between_the_phases_to_the_sam
     assert trials(storage, study) == trials(reference[0])
 
 
+@pytest.mark.slow  # about 2 min
 def test_the_ray_executor_gives_the_local_executors_trials(reference, tmp_path):
     if not NEED and importlib.util.find_spec("ray") is None:  # never import Ray here: its threads crash pytest
         pytest.skip("Ray is not installed")

@@ -3,14 +3,13 @@ trial. A module of its own, so that pytest-xdist runs it beside the other search
 AUTORL_NAV_SLOW=1)."""
 
 import json
-import os
 
 import pytest
 
 from tests.search_runs import job
 
 
-@pytest.mark.skipif(os.environ.get("AUTORL_NAV_SLOW") != "1", reason="8.5-13 min on 2 cores; AUTORL_NAV_SLOW=1 runs it")
+@pytest.mark.slow  # 8.5-13 min on 2 cores
 def test_the_quick_preset_beats_its_hand_tuned_trial_in_the_training_building(tmp_path):
     """The budget at which the quick preset improves on the hand-tuned trial: the quick preset itself (8 + 4
     trials of 40,000 steps, 8.5-13 min on 2 cores). Measured with seed 0 (bench/autorl_quick.py, 2-core AMD EPYC,

@@ -18,7 +18,7 @@ from tests import search_job
 from tests.search_runs import ROOT, search, trials
 
 
-@pytest.mark.parametrize("halving", [True, False])  # the halving reference is built first, beside the plain one
+@pytest.mark.parametrize("halving", [pytest.param(True, marks=pytest.mark.slow), False])  # halving: about 5 min
 def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(request, tmp_path, halving):
     out, _ = request.getfixturevalue("halving_reference" if halving else "reference")
     cmd = [sys.executable, "-m", "tests.search_job", str(tmp_path)] + (["-", "--halving"] if halving else [])
