@@ -12,9 +12,28 @@ from collections import deque
 
 import numpy as np
 
-from autorl_nav.policies.saved import NumpyActor, load_policy, policy_file
+from autorl_nav.policies.saved import NumpyActor, load_policy
+from autorl_nav.policies.saved_checks import actor_problem, limits
 
 MAX_ADVANCE = 3  # waypoints that may be passed in one command, as env/tasks/path_following.py
+
+
+class NonFinite(ValueError):
+    """An input (goal, path, pose, ranges) or the actor's command holds NaN or inf; .name says which."""
+
+    def __init__(self, name: str, value):
+        a = np.asarray(value, np.float64)
+        shown = a.tolist() if a.size <= 4 else f"{int((~np.isfinite(a)).sum())} of {a.size} values NaN or inf"
+        super().__init__(f"non-finite {name}: {shown}")
+        self.name = name
+
+
+def finite(name: str, value) -> np.ndarray:
+    """value as a float64 array, or NonFinite naming it if it holds NaN or inf."""
+    a = np.asarray(value, np.float64)
+    if not np.isfinite(a).all():
+        raise NonFinite(name, a)
+    return a
 
 
 def polar(targets: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -43,8 +62,12 @@ class Controller:
 
     def __init__(self, policy: str | NumpyActor, wp_spacing: float | None = None, wp_radius: float | None = None):
         """policy: a NumpyActor, a saved policy file, a bundled name or autorl:RUN_DIR. PF waypoint spacing and
-        reach radius [m] default to the ones the policy was trained with (its meta's env_params)."""
-        self.actor = policy if isinstance(policy, NumpyActor) else load_policy(policy_file(policy))
+        reach radius [m] default to the ones the policy was trained with (its meta's env_params). An actor unfit
+        for the robot its config describes (non-finite weights, bounds past its limits) is refused (ValueError)."""
+        why = actor_problem(policy) if isinstance(policy, NumpyActor) else None
+        if why:
+            raise ValueError(f"the actor cannot drive a robot: {why}")
+        self.actor = policy if isinstance(policy, NumpyActor) else load_policy(policy)
         cfg, trained = self.actor.config, self.actor.meta.get("env_params", {})
         self.task, self.n_beams, self.history = cfg["task"], int(cfg["n_beams"]), int(cfg["history"])
         self.wp_spacing = trained.get("wp_spacing") if wp_spacing is None else wp_spacing
@@ -64,14 +87,14 @@ class Controller:
         """A new P2P goal (2,) [m]; the history starts again."""
         if self.task != "p2p":
             raise ValueError("set_goal is for a P2P policy; a PF policy follows set_path")
-        self.targets, self.next_wp = np.asarray(xy, np.float64).reshape(1, 2), 0
+        self.targets, self.next_wp = finite("goal", xy).reshape(1, 2), 0
         self.reset_history()
 
     def set_path(self, vertices) -> None:
         """A new PF guidance path (V, 2) [m], V >= 2, its first vertex at the start; the history starts again."""
         if self.task != "pf":
             raise ValueError("set_path is for a PF policy; a P2P policy drives to set_goal")
-        v = np.asarray(vertices, np.float64).reshape(-1, 2)
+        v = finite("path", vertices).reshape(-1, 2)
         if len(v) < 2:
             raise ValueError(f"a path needs at least 2 vertices, got {len(v)}")
         cfg = self.actor.config
@@ -92,10 +115,14 @@ class Controller:
                 self.next_wp += 1
 
     def observation(self, ranges, pose) -> np.ndarray:
-        """(obs_dim,) float32 flat history after adding the frame of ranges (n_beams,) [m] at pose (3,)."""
+        """(obs_dim,) float32 flat history after adding the frame of ranges (n_beams,) [m] (+inf reads as
+        max_range) at pose (3,) [m, m, rad], in float64 until the frame (map coordinates of UTM size keep their
+        precision); NonFinite for a NaN range or a non-finite pose, which leave the history as it was."""
         if self.targets is None:
             raise ValueError("no goal or path yet: call set_goal (P2P) or set_path (PF) first")
-        r, pose = np.asarray(ranges, np.float64).reshape(-1), np.asarray(pose, np.float64).reshape(3)
+        r, pose = np.asarray(ranges, np.float64).reshape(-1), finite("pose", pose).reshape(3)
+        if np.isnan(r).any():
+            raise NonFinite("ranges", r)
         if len(r) != self.n_beams:
             raise ValueError(f"the policy takes {self.n_beams} ranges, got {len(r)} (see deploy.scan.resample_scan)")
         if self.task == "pf":
@@ -111,6 +138,10 @@ class Controller:
         return np.concatenate(list(self.frames)).astype(np.float32)
 
     def command(self, ranges, pose) -> tuple[float, float]:
-        """(v [m/s], omega [rad/s]) for ranges (n_beams,) [m] seen at pose (3,) [m, m, rad]."""
-        v, w = self.actor.act(self.observation(ranges, pose))
+        """(v [m/s], omega [rad/s]) for ranges (n_beams,) [m] seen at pose (3,) [m, m, rad], clipped to the robot's
+        limits (config v_min, v_max, w_max); NonFinite for non-finite inputs or a non-finite command."""
+        u = self.actor.act(self.observation(ranges, pose))
+        if not np.isfinite(u).all():
+            raise NonFinite("command", u)
+        v, w = np.clip(u, *limits(self.actor.config))
         return float(v), float(w)

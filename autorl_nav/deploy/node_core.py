@@ -6,9 +6,10 @@ when a message arrives, so a sensor computer's clock offset does not matter.
 
 Rules: while a goal (P2P) or path (PF) is in force the node owns the velocity topic and commands at the control
 rate. It drives only with a fresh scan (younger than scan_timeout) in which at most max_blind policy beams read
-nothing usable, and a fresh pose; otherwise it commands zero and forgets the observation history, so it starts
-afresh when the inputs return. Within goal_tolerance of the goal (or the path's end) it commands zero once and the
-goal is done; with no goal in force it publishes nothing, leaving the topic to others (teleop, another planner).
+nothing usable, and a fresh, finite pose; otherwise it commands zero and forgets the observation history, so it
+starts afresh when the inputs return. Its command is clipped to the robot's limits, and never NaN or inf. Within
+goal_tolerance of the goal (or the path's end) it commands zero once and the goal is done; with no goal in force
+it publishes nothing, leaving the topic to others (teleop, another planner).
 """
 
 from __future__ import annotations
@@ -19,11 +20,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from autorl_nav.deploy.controller import Controller
+from autorl_nav.deploy.controller import Controller, NonFinite
 from autorl_nav.deploy.scan import Resampled, ScanError, resample_scan
 
 DRIVING = "driving"
-STOP_REASONS = ("no_scan", "stale_scan", "blind", "bad_scan", "no_pose", "stale_pose")  # zero, goal kept
+STOP_REASONS = ("no_scan", "stale_scan", "blind", "bad_scan", "no_pose", "stale_pose", "bad_pose",
+                "bad_command")  # zero, goal kept; bad_pose: NaN or inf in it, bad_command: the actor's is
 DEFAULT_GOAL_TOLERANCE = 0.25  # [m] when neither the caller nor the policy's file gives one
 
 
@@ -40,10 +42,11 @@ class Limits:
     def __post_init__(self):
         bad = [f"{k}={getattr(self, k)}" for k in ("goal_tolerance", "scan_timeout", "pose_timeout")
                if getattr(self, k) is not None and not getattr(self, k) > 0] + \
-              ([f"max_blind={self.max_blind}"] if self.max_blind < 0 else [])
+              ([f"max_blind={self.max_blind}"] if self.max_blind < 0 else []) + \
+              ([f"scan_angle_offset={self.scan_angle_offset}"] if not np.isfinite(self.scan_angle_offset) else [])
         if bad:
             raise ValueError(f"node parameters out of range: {', '.join(bad)} (timeouts and the goal tolerance "
-                             f"must be > 0, max_blind >= 0)")
+                             f"must be > 0, max_blind >= 0, scan_angle_offset finite)")
 
 
 class Command(NamedTuple):
@@ -80,6 +83,11 @@ class NavCore:
         except ScanError as e:
             with self.lock:
                 self.scan, self.scan_error = None, str(e)
+            return
+        if not np.isfinite(scan.ranges).all():
+            with self.lock:
+                self.scan, self.scan_error = None, (f"the scan gives non-finite ranges (range_min {range_min}, "
+                                                    f"range_max {range_max})")
             return
         with self.lock:
             self.scan, self.scan_error = (scan, now), None
@@ -119,6 +127,8 @@ class NavCore:
             return "no_pose"
         if now - self.pose[1] > lim.pose_timeout:
             return "stale_pose"
+        if not np.isfinite(self.pose[0]).all():
+            return "bad_pose"
         return None
 
     def _stop(self, status: str) -> Command:
@@ -141,7 +151,10 @@ class NavCore:
                 cmd = self._stop("reached")
                 self.active, self.rest = False, "reached"
                 return cmd
-            v, w = self.ctl.command(self.scan[0].ranges, pose)
+            try:
+                v, w = self.ctl.command(self.scan[0].ranges, pose)  # finite and within the robot's limits
+            except NonFinite:  # the scan and pose were checked above: the actor's command is NaN or inf
+                return self._stop("bad_command")
             self.moving = True
             return Command(v, w, DRIVING, True)
 
