@@ -87,6 +87,78 @@ class EnvConfig:
         return self.history * self.frame_dim
 
 
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each part of the flat observation (obs_dim,) lies (docs/observations.md); every method returns a slice.
+
+    The observation is `history` frames, oldest first (frame 0 the oldest, -1 the newest, as in Python indexing).
+    Each frame is n_beams lidar ranges [m], beam 0 at -fov/2 (the robot's right) to beam n_beams - 1 at +fov/2
+    (its left), then n_targets (distance [m], bearing [rad]) pairs: the P2P goal, or the next n_partial PF
+    waypoints in path order. Bearings are in [-pi, pi), counter-clockwise from the heading: > 0 means the
+    target is to the left, where a positive omega turns the robot.
+    """
+
+    history: int  # frames stacked (EnvConfig.history)
+    n_beams: int  # lidar ranges per frame
+    n_targets: int  # (distance, bearing) pairs per frame: 1 (P2P) or n_partial (PF)
+
+    @property
+    def frame_dim(self) -> int:
+        """Length of one frame: n_beams + 2 * n_targets."""
+        return self.n_beams + 2 * self.n_targets
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of the flat observation."""
+        return self.history * self.frame_dim
+
+    def _start(self, frame: int) -> int:
+        """Offset of frame (0 oldest .. history - 1, or -1 newest); IndexError naming the frame count."""
+        if not -self.history <= frame < self.history:
+            raise IndexError(f"observation frame {frame} out of range: there are {self.history} frames "
+                             f"(0 the oldest to {self.history - 1}, or -1 the newest)")
+        return (frame % self.history) * self.frame_dim
+
+    def frame(self, frame: int = -1) -> slice:
+        """The whole frame: (frame_dim,) lidar ranges then target values."""
+        start = self._start(frame)
+        return slice(start, start + self.frame_dim)
+
+    def lidar(self, frame: int = -1) -> slice:
+        """The frame's (n_beams,) lidar ranges [m], right to left, clipped to [0, max_range]."""
+        start = self._start(frame)
+        return slice(start, start + self.n_beams)
+
+    def targets(self, frame: int = -1) -> slice:
+        """The frame's (2 * n_targets,) target values: distance [m], bearing [rad], distance, bearing, ..."""
+        start = self._start(frame) + self.n_beams
+        return slice(start, start + 2 * self.n_targets)
+
+    def distances(self, frame: int = -1) -> slice:
+        """The frame's (n_targets,) target distances [m], in target order."""
+        t = self.targets(frame)
+        return slice(t.start, t.stop, 2)
+
+    def bearings(self, frame: int = -1) -> slice:
+        """The frame's (n_targets,) target bearings [rad] in [-pi, pi), > 0 to the left."""
+        t = self.targets(frame)
+        return slice(t.start + 1, t.stop, 2)
+
+    def unstack(self, obs) -> dict:
+        """Observations (..., obs_dim) as {"lidar": (..., history, n_beams), "distance", "bearing":
+        (..., history, n_targets)}; NumPy or JAX arrays, frame axis oldest first."""
+        if obs.shape[-1] != self.obs_dim:
+            raise ValueError(f"observation length {obs.shape[-1]} does not match the layout's obs_dim {self.obs_dim}")
+        frames = obs.reshape(*obs.shape[:-1], self.history, self.frame_dim)
+        return {"lidar": frames[..., : self.n_beams], "distance": frames[..., self.n_beams :: 2],
+                "bearing": frames[..., self.n_beams + 1 :: 2]}
+
+
+def observation_layout(cfg: EnvConfig) -> ObservationLayout:
+    """The layout of cfg's flat observation: history frames of n_beams ranges and goal_dim // 2 targets."""
+    return ObservationLayout(history=cfg.history, n_beams=cfg.n_beams, n_targets=cfg.goal_dim // 2)
+
+
 class EnvParams(NamedTuple):
     """Traced parameters: reward weights, shaping, noise and limits. Scalars are () float32 arrays."""
 

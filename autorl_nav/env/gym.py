@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from autorl_nav.env.config import make_config, make_params
+from autorl_nav.env.config import make_config, make_params, observation_layout
 from autorl_nav.env.env import NavEnv, StepInfo
 from autorl_nav.env.render import Canvas, render_frame
 from autorl_nav.env.world_cache import get_world
@@ -50,7 +50,15 @@ def _setup(task: str, map_: str | os.PathLike | OccupancyMap, preset: str, confi
 
 
 class NavGymEnv(gym.Env):
-    """One robot: `autorl_nav/P2P-v0` and `autorl_nav/PF-v0`. Observations float32 (obs_dim,), actions (v, omega)."""
+    """One robot: `autorl_nav/P2P-v0` and `autorl_nav/PF-v0`. Observations float32 (obs_dim,), actions (v, omega).
+
+    The observation, Box(198,) for P2P and Box(272,) for PF with the default config, is `history` frames (3 P2P,
+    4 PF), oldest first; each frame is n_beams (64) lidar ranges [m] from the robot's right (-fov/2) to its left
+    (+fov/2), then (distance [m], bearing [rad]) of the goal (P2P) or of the next n_partial (2) waypoints (PF).
+    A bearing > 0 means the target is to the left (turn with omega > 0). `self.observation_layout` names the parts:
+    `obs[layout.lidar(-1)]` is the newest scan, `obs[layout.distances(-1)]` the newest target distances
+    (autorl_nav.env.ObservationLayout; table in docs/observations.md).
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
 
@@ -61,6 +69,7 @@ class NavGymEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.core, self.params, self.world = _setup(task, map, preset, config, params, world_config)
         self.observation_space, self.action_space = _spaces(self.core, self.world)
+        self.observation_layout = observation_layout(self.core.cfg)  # named slices of an observation
         self.render_mode = render_mode
         self._reset = jax.jit(self.core.reset)
         self._step = jax.jit(self.core.step)
@@ -112,7 +121,8 @@ def draw_state(core: NavEnv, canvas: Canvas, state, world) -> np.ndarray:
 
 
 class NavVectorEnv(VectorEnv):
-    """num_envs robots stepped by one jitted, vmapped call; Gymnasium next-step autoreset."""
+    """num_envs robots stepped by one jitted, vmapped call; Gymnasium next-step autoreset. Observations
+    (num_envs, obs_dim), each laid out as NavGymEnv's: `obs[:, self.observation_layout.lidar(-1)]`."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -124,6 +134,7 @@ class NavVectorEnv(VectorEnv):
         self.core, self.params, self.world = _setup(task, map, preset, config, params, world_config)
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.core, self.world)
+        self.observation_layout = observation_layout(self.core.cfg)  # named slices of one robot's observation
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
