@@ -125,7 +125,7 @@ def test_figures_and_a_self_contained_report(scripted):
         assert (results.root / "figures" / f"{name}.png").stat().st_size > 5000
         assert (results.root / "figures" / f"{name}.svg").exists()
         assert f"figures/{name}.png" in text
-    assert "| straight-to-goal | P2P | room |" in text and "100 [" in text
+    assert "All rows: task: P2P; building: room" in text and "| straight-to-goal | 100 [" in text
     page = (results.root / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 2 and "src='figures/" not in page
     assert (results.root / "aggregates.csv").exists()

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from autorl_nav.eval.cells import NOISE_LEVELS
+from autorl_nav.eval.cells import NOISE_LEVELS, Bucket, Cell
 from autorl_nav.eval.plots import COLORS, _save, plot_trajectories, plt
 from autorl_nav.eval.results import ResultsDir
 from autorl_nav.eval.stats import wilson
@@ -138,17 +138,25 @@ def success_vs_noise(sel: list[dict], task: str, out: Path) -> Figure:
     return _finish(fig, title, f"success_vs_noise_{task}", out)
 
 
+def cell_id(row: dict) -> str:
+    """The id (Cell.id) of the cell a results row belongs to."""
+    kind, lo, hi = re.fullmatch(r"([a-z]+)([\d.]+)-([\d.]+|inf)", row["bucket"]).groups()
+    noise = (row["noise_source"], row["noise_level"]) if row["noise_source"] else None
+    return Cell(row["building"], row["task"], row["sweep"], row["pedestrians"], Bucket(kind, float(lo), float(hi)),
+                noise).id
+
+
 def sample_trajectories(results: ResultsDir, sel: list[dict], task: str, out: Path) -> Figure:
     """Figs. 6 and 10: the first two policies' stored episodes in the first building, on its map, with the
     guidance path."""
     m = results.manifest()
-    label = sel[0]["building"]
-    cell = next(c for c in m["request"]["cells"] if c.startswith(f"{task}_{label}_buildings_"))
+    label, cell = sel[0]["building"], cell_id(sel[0])
+    mine = [r for r in sel if cell_id(r) == cell]  # episode numbers repeat in every building and cell
     occ = load_map(m["request"]["buildings"][label])
     episodes = {}
-    for policy in _policies(sel)[:2]:
+    for policy in _policies(mine)[:2]:
         stored = np.load(results.trajectory_path(policy, cell))
-        outcome = {r["episode"]: r["outcome"] for r in sel if r["policy"] == policy}
+        outcome = {r["episode"]: r["outcome"] for r in mine if r["policy"] == policy}
         episodes[policy] = [{"poses": stored["poses"][i, : stored["lengths"][i] + 1], "path": stored[f"path_{i}"],
                              "goal": stored[f"path_{i}"][-1], "success": outcome[i] == "success"}
                             for i in range(len(stored["lengths"]))]
