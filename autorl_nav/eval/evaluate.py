@@ -1,5 +1,6 @@
 """`autorl-nav evaluate`: every policy on every cell of the requested sweeps, vmapped over each cell's episodes,
-stored block by block so that an interrupted evaluation resumes where it stopped."""
+stored block by block so that an interrupted evaluation resumes where it stopped (a stored block counts only for
+the same policy and map content: eval/fingerprints.py)."""
 
 from __future__ import annotations
 
@@ -20,8 +21,9 @@ from autorl_nav.env.env import NavEnv
 from autorl_nav.env.world_cache import get_world
 from autorl_nav.eval.cells import PEDESTRIAN_COUNTS, Cell, building_label, sweep_cells
 from autorl_nav.eval.episodes import EPISODE_SEED
+from autorl_nav.eval.fingerprints import map_sha256, policy_sha256
 from autorl_nav.eval.metrics import episode_metrics
-from autorl_nav.eval.results import COLUMNS, ResultsDir, write_table
+from autorl_nav.eval.results import COLUMNS, ResultsDir, check_out, write_table
 from autorl_nav.eval.rollout import Trajectory, rollout
 from autorl_nav.eval.scenario_sets import EpisodeSet, ScenarioError, episode_set, limit_steps
 from autorl_nav.policies.base import Policy
@@ -77,7 +79,9 @@ class Evaluation:
             raise ValueError(f"episodes must be >= 1, got {episodes}")
         self.entrants, self.cells, self.episodes, self.seed = entrants, cells, episodes, seed
         self.trajectories = min(trajectories, episodes)
+        check_out(out)  # a file, a training run or a folder of other files: refused before any work
         self.results = ResultsDir(out)
+        self.policy_hashes = {e.label: policy_sha256(e.spec, e.cfg) for e in entrants}
         self._sets: dict[tuple, EpisodeSet] = {}
         self._runners: dict[tuple, object] = {}
 
@@ -129,16 +133,20 @@ class Evaluation:
 
     def run(self, progress: bool = True) -> ResultsDir:
         """Evaluate every missing block, then write results.csv (the report adds aggregates and figures)."""
+        map_hashes = {}
         for b in dict.fromkeys(c.building for c in self.cells):
             load_map(b)  # a missing or malformed map fails before any work
+            map_hashes[building_label(b)] = map_sha256(b)
+        request = {"episodes": self.episodes, "seed": self.seed, "trajectories": self.trajectories,
+                   "policies": {e.label: e.spec for e in self.entrants},
+                   "configs": {e.label: dataclasses.asdict(e.cfg) for e in self.entrants},
+                   "runs": {e.label: e.run_dir for e in self.entrants if e.run_dir},
+                   "buildings": {building_label(c.building): c.building for c in self.cells},
+                   "hashes": {"policies": self.policy_hashes, "buildings": map_hashes}}
+        self.results.check_resume(request)  # before drawing the episodes
         cells, skipped = self.plan()
         jobs = [(e, c) for c in cells for e in self.entrants if e.cfg.task == c.task]
-        self.results.open({"episodes": self.episodes, "seed": self.seed, "trajectories": self.trajectories,
-                           "policies": {e.label: e.spec for e in self.entrants},
-                           "configs": {e.label: dataclasses.asdict(e.cfg) for e in self.entrants},
-                           "runs": {e.label: e.run_dir for e in self.entrants if e.run_dir},
-                           "buildings": {building_label(c.building): c.building for c in self.cells},
-                           "cells": [c.id for c in cells]}, skipped)
+        self.results.open({**request, "cells": [c.id for c in cells]}, skipped)
         todo = [(e, c) for e, c in jobs if not self.results.has_block(e.label, c.id, self.episodes)]
         if len(todo) < len(jobs) and progress:
             print(f"resuming: {len(jobs) - len(todo)} of {len(jobs)} blocks already in {self.results.root}",
@@ -151,7 +159,9 @@ class Evaluation:
             k = self.trajectories
             t = int(np.asarray(traj.length[:k]).max()) + 1
             self.results.write_block(entrant.label, cell.id, rows, np.asarray(traj.poses[:k, :t]),
-                                     np.asarray(traj.length[:k]), eset.paths[:k])
+                                     np.asarray(traj.length[:k]), eset.paths[:k],
+                                     {"policy_sha256": self.policy_hashes[entrant.label],
+                                      "map_sha256": map_hashes[building_label(cell.building)]})
             bar.update(self.episodes)
         bar.close()
         write_table(self.results.root / "results.csv", self.results.rows(), COLUMNS)

@@ -111,7 +111,7 @@ def metadata(m: dict) -> Table:
 def report_blocks(results: ResultsDir) -> list[Block]:
     """The report as blocks; writes DIR/aggregates.csv and the figures it shows."""
     m = results.manifest()
-    rows = results.rows()
+    rows = results.report_rows()  # every block and results.csv checked; results.csv rebuilt from the blocks
     if not rows:
         raise ValueError(f"{results.root}: no finished evaluation block to report on")
     aggregates = aggregate(rows)
