@@ -26,10 +26,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     """Train a population of DDPG agents (one per seed) and write a run directory."""
     import time
+    import warnings
 
     import jax
 
-    from autorl_nav.train.config import make_hparams, make_train_config, one_unit_warning, parse_widths, stack_hparams
+    from autorl_nav.train.config import (make_hparams, make_train_config, no_learning_warning, one_unit_warning,
+                                         parse_widths, stack_hparams)
     from autorl_nav.train.loop import train
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
@@ -42,13 +44,17 @@ def _cmd_train(args: argparse.Namespace) -> int:
     cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
                             eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
                             replay_dtype=args.replay_dtype, update_backend=args.backend, bias_init=args.bias_init,
+                            learning_starts=args.learning_starts,
                             **({} if args.n_step is None else {"n_step": args.n_step}), **parse_widths(args.widths))
     _warn(one_unit_warning(cfg))
+    _warn(no_learning_warning(cfg))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
-    result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
-                   max_wall_s=None if args.minutes is None else 60 * args.minutes,
-                   checkpoint_every_s=60 * args.checkpoint_minutes)
+    with warnings.catch_warnings():  # train()'s warnings (a resume that starts over) as one line each
+        warnings.showwarning = lambda message, *_, **__: _warn(str(message))
+        result = train(cfg, hp, keys, out_dir=out, resume=args.resume,
+                       max_wall_s=None if args.minutes is None else 60 * args.minutes,
+                       checkpoint_every_s=60 * args.checkpoint_minutes)
     final = {k: [round(float(x), 3) for x in v[-1]] for k, v in result.curves.items()}
     print(json.dumps({"run_dir": str(out), "failed": result.failed.tolist(), "final_eval": final,
                       "wall_s": round(result.wall_s, 1)}))
@@ -279,6 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "the last one, and at the end; 0: at every evaluation")
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
+    tr.add_argument("--learning-starts", type=int, default=5_000,
+                    help="env steps per agent of random actions before the first update (warned if --steps <= it)")
     tr.set_defaults(fn=_cmd_train)
     se = sub.add_parser("search", help="AutoRL: search the reward (phase 1), then the network widths (phase 2)")
     se.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")

@@ -129,6 +129,15 @@ def one_unit_warning(cfg: TrainConfig) -> str | None:
             f"the actor then learns nothing (bench/README.md, pf_critic_unit.py). --widths {fix} drops it")
 
 
+def no_learning_warning(cfg: TrainConfig) -> str | None:
+    """A warning when the budget does not exceed learning_starts (env steps per agent of random actions before the
+    first update), so the agents learn (next to) nothing; else None."""
+    if cfg.total_steps > cfg.learning_starts:
+        return None
+    return (f"--steps {cfg.total_steps} does not exceed --learning-starts {cfg.learning_starts}: the agents act at "
+            f"random for (nearly) the whole run and learn (next to) nothing; lower --learning-starts or raise --steps")
+
+
 def make_train_config(task: str = "p2p", preset: str = "default", widths: str | None = None, **overrides) -> TrainConfig:
     """TrainConfig for a task: the env preset's static shaping and the paper's widths for the task."""
     env = make_config(task, preset, **overrides.pop("env_overrides", {}))

@@ -112,7 +112,10 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     """Train a population (hparams and key with a leading agent axis K) for cfg.total_steps env steps each,
     or until max_wall_s seconds have passed (then it evaluates once more and stops at that chunk). The run directory's
     checkpoint (replay memories included) is rewritten at every evaluation, or with checkpoint_every_s at the first
-    evaluation that many seconds after the last one, and at the end. With split, the
+    evaluation that many seconds after the last one, and at the end. A directory that holds a run is refused without
+    resume (RunDirError); resume continues from its checkpoint, with the learning curves cut back to it, or without
+    one starts over from step 0 (RunDirWarning), and is refused before anything is written when the checkpoint or
+    config.json is another config's. With split, the
     agents are spread over the JAX devices when their count divides K (devices.use_cpu_cores: one CPU device per
     core); each device then compiles for its share of K, so results agree with one device's to float32 rounding."""
     enable_compilation_cache()
@@ -125,6 +128,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     k = population_size(hparams)
     if np.shape(jax.random.key_data(key))[0] != k:
         raise ValueError(f"key must hold one key per agent: {k} agents, got shape {np.shape(jax.random.key_data(key))}")
+    run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
+    from_checkpoint = run is not None and run.prepare(resume)  # a refused directory costs no compile
     if world is None:
         world, eval_world = worlds(cfg)
     eval_world = world if eval_world is None else eval_world
@@ -133,11 +138,12 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     hparams, key = spread((hparams, key), sharding)
     world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
     state = _init(cfg.for_chunk(), hparams, world, key, sharding)
-    run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
     history: list[tuple[int, EvalStats]] = []
-    if run is not None and resume and run.has_checkpoint():
+    if from_checkpoint:
         loaded, history = run.load(state)
         state = placed_like(loaded, state)
+    if run is not None:
+        run.begin()
     advise_huge_pages(state.replay)  # kept for the whole run: every chunk donates the state, so buffers stay put
     per_chunk = cfg.iters_per_chunk * cfg.n_envs
     n_chunks = -(-cfg.total_steps // per_chunk)

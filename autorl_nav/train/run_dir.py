@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
+import warnings
 from pathlib import Path
 
 import jax
 import numpy as np
 
 from autorl_nav.policies.networks import obs_scale
+from autorl_nav.policies.saved import replace_file
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.evaluate import EvalStats
 
@@ -19,6 +22,53 @@ TRAIN_COLUMNS = ("env_steps", "agent", "wall_s", "episodes", "train_success", "t
                  "actor_loss", "q_mean")
 EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
 BEST_POLICY = "agent_{}_best"  # policies/<name>: an agent's actor at its best held-out evaluation
+RUN_FILES = ("config.json", "checkpoint.json", "checkpoint.npz", "train.csv", "eval.csv", "summary.json", "policies",
+             "tb")  # any of them: the directory holds a run
+CURVES = {"train.csv": TRAIN_COLUMNS, "eval.csv": EVAL_COLUMNS}
+STALE_TEMPS = tuple(f".{name}.*.tmp" for name in ("checkpoint.npz", "checkpoint.json", "config.json", "summary.json",
+                                                 *CURVES)) + ("policies/.agent_*.tmp",)  # left by killed writes
+
+
+class RunDirError(ValueError):
+    """A run directory cannot take the run asked of it (it holds another run, or rows it cannot read); names it."""
+
+
+class RunDirWarning(UserWarning):
+    """A resumed run directory held no checkpoint, so the run starts over from step 0."""
+
+
+def run_files(root: str | Path) -> list[str]:
+    """The RUN_FILES that root holds: [] for a directory that is new, empty or holds no run."""
+    return [name for name in RUN_FILES if (Path(root) / name).exists()]
+
+
+def kept_rows(path: Path, columns: tuple, steps: int) -> str | None:
+    """path's CSV text cut back to the rows of env_steps <= steps (a half-written last line dropped); None when
+    no row is left. RunDirError naming the file when its header is not `columns` or a row's env_steps is no integer."""
+    text = path.read_text()
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):  # killed while writing it
+        lines = lines[:-1]
+    reader = csv.DictReader(io.StringIO("".join(lines)))
+    if reader.fieldnames is None:
+        return None
+    if tuple(reader.fieldnames) != columns:
+        raise RunDirError(f"{path}: columns {reader.fieldnames} are not those of this version {list(columns)}; "
+                          f"start a new run directory instead")
+    rows = []
+    for row in reader:
+        try:
+            if int(row["env_steps"]) <= steps:
+                rows.append(row)
+        except (TypeError, ValueError):
+            raise RunDirError(f"{path}: line {reader.line_num}: env_steps {row['env_steps']!r} is not an integer") from None
+    if not rows:
+        return None
+    out = io.StringIO()
+    w = csv.DictWriter(out, fieldnames=columns)
+    w.writeheader()
+    w.writerows(rows)
+    return out.getvalue()
 
 
 def config_dict(cfg: TrainConfig) -> dict:
@@ -36,16 +86,70 @@ def hparams_dict(hp: Hparams) -> dict:
 
 
 class RunDir:
-    """Writes one run's files; every file is either appended row by row or replaced atomically."""
+    """Writes one run's files; every file is either appended row by row or replaced atomically. Nothing is written
+    before prepare() has checked the directory and begin() has been called."""
 
     def __init__(self, root: str | Path, cfg: TrainConfig, hp: Hparams):
         self.root = Path(root)
         self.cfg, self.hp = cfg, hp
         self.k = int(np.shape(hp.actor_lr)[0])
-        self.root.mkdir(parents=True, exist_ok=True)
-        (self.root / "config.json").write_text(json.dumps({"train": config_dict(cfg), "hparams": hparams_dict(hp)},
-                                                          indent=1))
         self._tb = None
+        self._curves: dict[str, str | None] = {}  # name -> its text cut back to the start, written by begin()
+
+    # --- opening ----------------------------------------------------------------------------------
+    def _made_here(self, config, hparams) -> bool:
+        """Whether a stored config and hparams (config.json's, a checkpoint's) are this run's."""
+        return config == config_dict(self.cfg) and hparams == hparams_dict(self.hp)
+
+    def prepare(self, resume: bool) -> bool:
+        """Check, writing nothing, that the directory can take this run; True when it continues from the checkpoint.
+        Without resume a directory that holds a run is refused; with resume one whose checkpoint (or, without one,
+        config.json) is another config's, and one without a checkpoint starts over from step 0 with a RunDirWarning."""
+        from autorl_nav.train.checkpoint import CheckpointError, read_meta
+
+        found = run_files(self.root)
+        if not resume:
+            if found:
+                raise RunDirError(f"{self.root}: already holds a run ({', '.join(found)}); continue it with --resume "
+                                  f"(train(resume=True)), or choose a new --out directory")
+            return False
+        steps, js = 0, self.root / "checkpoint.json"
+        if js.exists():
+            meta = read_meta(js)
+            if not self._made_here(meta.get("config"), meta.get("hparams")):
+                raise CheckpointError(f"{js}: made with a different config or hparams than this run's "
+                                      f"(see {self.root / 'config.json'}); start a new run directory instead")
+            steps = int(meta["steps"])
+        elif (self.root / "config.json").exists():
+            try:
+                doc = json.loads((self.root / "config.json").read_text())
+            except (OSError, ValueError) as e:
+                raise RunDirError(f"{self.root / 'config.json'}: not valid JSON ({e})") from None
+            if not isinstance(doc, dict) or not self._made_here(doc.get("train"), doc.get("hparams")):
+                raise RunDirError(f"{self.root / 'config.json'}: another config or hparams than this run's, and no "
+                                  f"checkpoint.json to resume; start a new run directory instead")
+        self._curves = {name: kept_rows(self.root / name, columns, steps) for name, columns in CURVES.items()
+                        if (self.root / name).exists()}
+        if found and not js.exists():
+            warnings.warn(f"{self.root}: no checkpoint.json to resume from (the run stopped before its first "
+                          f"checkpoint): starting over from step 0, its train.csv and eval.csv rows replaced",
+                          RunDirWarning, stacklevel=3)
+        return js.exists()
+
+    def begin(self) -> None:
+        """Make the directory this run's: stale temp files of killed writes removed, the learning curves cut back to
+        where the run starts (prepare), config.json written."""
+        self.root.mkdir(parents=True, exist_ok=True)
+        for pattern in STALE_TEMPS:
+            for tmp in self.root.glob(pattern):
+                tmp.unlink(missing_ok=True)
+        for name, text in self._curves.items():
+            if text is None:
+                (self.root / name).unlink(missing_ok=True)
+            else:
+                replace_file(self.root / name, text.encode())
+        doc = {"train": config_dict(self.cfg), "hparams": hparams_dict(self.hp)}
+        replace_file(self.root / "config.json", json.dumps(doc, indent=1).encode())
 
     # --- learning curves --------------------------------------------------------------------------
     def _append(self, name: str, columns: tuple, rows: list[dict]) -> None:
@@ -93,10 +197,6 @@ class RunDir:
         self._append("eval.csv", EVAL_COLUMNS, rows)
 
     # --- checkpoints ------------------------------------------------------------------------------
-    def has_checkpoint(self) -> bool:
-        """A complete latest checkpoint exists."""
-        return (self.root / "checkpoint.json").exists()
-
     def save(self, state, history: list) -> None:
         """Replace the latest checkpoint (the whole population state, replay memory included)."""
         from autorl_nav.train.checkpoint import save_checkpoint
@@ -108,22 +208,14 @@ class RunDir:
 
     def load(self, template):
         """(state, history) from the latest checkpoint; refuses one made with another config or population."""
-        from autorl_nav.train.checkpoint import CheckpointError, load_checkpoint, read_meta
+        from autorl_nav.train.checkpoint import CheckpointError, load_checkpoint
 
         path = self.root / "checkpoint"
-        meta = read_meta(path)
-        if meta.get("config") != config_dict(self.cfg) or meta.get("hparams") != hparams_dict(self.hp):
+        state, meta = load_checkpoint(path, template)
+        if not self._made_here(meta.get("config"), meta.get("hparams")):
             raise CheckpointError(f"{path}.json: made with a different config or hparams than this run's "
                                   f"(see {self.root / 'config.json'}); start a new run directory instead")
-        state, meta = load_checkpoint(path, template)
-        steps = meta["steps"]
         history = [(s, EvalStats(**{f: np.asarray(v) for f, v in e.items()})) for s, e in meta["history"]]
-        for name in ("train.csv", "eval.csv"):  # drop rows written after the checkpoint
-            p = self.root / name
-            if p.exists():
-                rows = [r for r in csv.DictReader(p.open()) if int(r["env_steps"]) <= steps]
-                p.unlink()
-                self._append(name, TRAIN_COLUMNS if name == "train.csv" else EVAL_COLUMNS, rows)
         return state, history
 
     # --- results ----------------------------------------------------------------------------------
@@ -165,7 +257,7 @@ class RunDir:
         summary = {"agents": self.k, "env_steps_per_agent": int(np.asarray(result.state.steps)[0]),
                    "wall_s": round(result.wall_s, 1), "failed": result.failed.tolist(), "final_eval": final,
                    "best_eval": best, "policies": policies}
-        (self.root / "summary.json").write_text(json.dumps(summary, indent=1))
+        replace_file(self.root / "summary.json", json.dumps(summary, indent=1).encode())
         if len(result.eval_steps):
             plot_learning_curves(self.root / "eval.csv", self.root / "learning_curves")
         if self._tb is not None:
