@@ -5,7 +5,9 @@ trial's, both re-evaluated on the same fresh held-out episodes, with standard er
 bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>[_pf][_halving<ETA>]/
 (plots, trials.csv). With --halving ETA the search runs successive halving and the line says how many env steps it
 trained. Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p|pf] [--widths A/E/J] [--workers 1]
-[--seed 0] [--halving ETA]
+[--seed 0] [--halving ETA] [--smoke]
+(--smoke: a tiny search of the preset's shape, 4 reward trials and 1 width trial of a few hundred steps, in a temporary
+folder; nothing is appended)
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import argparse
 import json
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,6 +26,13 @@ from autorl_nav.search.autorl import Search, SearchSettings  # noqa: E402
 from autorl_nav.search.executors import LocalExecutor  # noqa: E402
 from autorl_nav.search.presets import get_preset  # noqa: E402
 from autorl_nav.train.config import parse_widths  # noqa: E402
+from smoke import HELP, TRAIN  # noqa: E402
+
+# the tiny search of --smoke: one generation of reward trials, the seeded width trial, short evaluations
+SMOKE_PRESET = dict(phase1_trials=4, phase2_trials=1, generation=4, population=4, steps=TRAIN["total_steps"],
+                    n_envs=4, buffer_size=TRAIN["buffer_size"], eval_every=TRAIN["eval_every"],
+                    eval_episodes=TRAIN["eval_episodes"], eval_max_steps=TRAIN["eval_max_steps"], reeval_top=1,
+                    reeval_episodes=TRAIN["eval_episodes"])
 
 
 def main() -> None:
@@ -35,12 +45,24 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--halving", type=int, default=1, metavar="ETA", help="successive halving (1: off)")
     ap.add_argument("--widths", help="phase 1's networks, as autorl-nav search --widths (PF: 323,47,560/522,41/62)")
+    ap.add_argument("--smoke", action="store_true", help=HELP)
     args = ap.parse_args()
+    if args.smoke:
+        with tempfile.TemporaryDirectory() as tmp:
+            run(args, Path(tmp) / "search", get_preset(args.preset, halving=args.halving, **SMOKE_PRESET))
+        return
     task = "" if args.task == "p2p" else f"_{args.task}"
     out = ROOT / "bench" / "out" / f"autorl_{args.preset}{task}{f'_halving{args.halving}' if args.halving > 1 else ''}"
     shutil.rmtree(out, ignore_errors=True)
-    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, halving=args.halving),
-                              out_dir=str(out), seed=args.seed, widths=parse_widths(args.widths) or None)
+    line = run(args, out, get_preset(args.preset, halving=args.halving))
+    with (ROOT / "bench" / "out" / f"autorl_{args.preset}.jsonl").open("a") as f:
+        f.write(json.dumps(line) + "\n")
+
+
+def run(args, out: Path, preset) -> dict:
+    """Search into out with the command line's settings and the given preset; print and return its JSON line."""
+    settings = SearchSettings(task=args.task, map=args.map, preset=preset, out_dir=str(out), seed=args.seed,
+                              widths=parse_widths(args.widths) or None)
     executor = LocalExecutor(args.workers)
     try:
         summary = Search(settings).run(executor)
@@ -61,8 +83,7 @@ def main() -> None:
             "hand_tuned_true_objective_se": w1["seeded_reeval"]["objective_se"],
             "phase1_winner": w1["number"], "phase2_winner": w2["number"]}
     print(json.dumps(line))
-    with (ROOT / "bench" / "out" / f"autorl_{args.preset}.jsonl").open("a") as f:
-        f.write(json.dumps(line) + "\n")
+    return line
 
 
 if __name__ == "__main__":

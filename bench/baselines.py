@@ -8,7 +8,8 @@ evaluation rules (the first collision ends an episode), 500 steps. Episodes come
 parameter search of APF and DWA (bench/tune_baselines.py) does not use.
 
 Run from the repository root: python bench/baselines.py [--episodes 100] [--only NAME ...]
-(writes bench/out/baselines.jsonl; with --only, replaces those baselines' lines and keeps the others)
+(writes bench/out/baselines.jsonl; with --only, replaces those baselines' lines and keeps the others;
+--smoke: 4 short episodes, a small batch, bench/out/ left alone)
 """
 
 from __future__ import annotations
@@ -33,8 +34,9 @@ from autorl_nav.eval.guidance import guided_scenarios, roadmap_of  # noqa: E402
 from autorl_nav.policies.registry import REGISTRY, make_policy  # noqa: E402
 from autorl_nav.sim.grid import WorldConfig, map_geometry  # noqa: E402
 from autorl_nav.sim.maps import load_map  # noqa: E402
+from smoke import HELP, SMOKE  # noqa: E402
 
-MAP, STEPS, BATCH = "train_gdc3_wing", 500, 1024
+MAP, STEPS, BATCH = "train_gdc3_wing", 20 if SMOKE else 500, 8 if SMOKE else 1024
 
 
 def control_rate(cfg, policy) -> float:
@@ -57,7 +59,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--only", nargs="+", choices=list(REGISTRY), help="run these baselines only")
+    ap.add_argument("--smoke", action="store_true", help=HELP)
     args = ap.parse_args()
+    args.episodes = 4 if args.smoke else args.episodes
     out = Path(__file__).parent / "out" / "baselines.jsonl"
     kept = {}
     if args.only and out.exists():
@@ -81,6 +85,8 @@ def main() -> None:
             line["prm_paths_found"] = int(guided.planned.sum())
         print(json.dumps(line), flush=True)
         kept[name] = line
+    if args.smoke:
+        return
     out.parent.mkdir(exist_ok=True)
     out.write_text("".join(json.dumps(kept[n]) + "\n" for n in REGISTRY if n in kept))
 

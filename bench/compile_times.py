@@ -2,7 +2,8 @@
 training, an evaluation), split over the CPU cores as train() splits it; prints one JSON line. Every process
 compiles each shape once, unless AUTORL_NAV_XLA_CACHE=1 keeps the programs on disk.
 
-Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; about 30 s on 2 idle cores)
+Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; about 30 s on 2 idle cores;
+--smoke: 2 agents, a small replay memory)
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from autorl_nav.train import loop  # noqa: E402
 from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.devices import spread, use_cpu_cores  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
+from smoke import ARGS, SMOKE, TRAIN  # noqa: E402
 
 
 def compile_s(jitted, *args) -> tuple[float, object]:
@@ -31,9 +33,9 @@ def compile_s(jitted, *args) -> tuple[float, object]:
 
 def main() -> None:
     devices = use_cpu_cores()  # before JAX computes, as the CLI does
-    task = sys.argv[1] if len(sys.argv) > 1 else "p2p"
-    k = int(sys.argv[2]) if len(sys.argv) > 2 else 16
-    cfg = make_train_config(task)
+    task = ARGS[0] if len(ARGS) > 0 else "p2p"
+    k = int(ARGS[1]) if len(ARGS) > 1 else 2 if SMOKE else 16
+    cfg = make_train_config(task, **(TRAIN if SMOKE else {}))
     hp = stack_hparams([make_hparams(task) for _ in range(k)])
     world, eval_world = loop.worlds(cfg)
     scenarios = eval_scenarios(cfg, jax.tree.map(lambda a: a[0], hp.env), eval_world)

@@ -1,7 +1,7 @@
 """What one control period costs on the robot's computer: resampling a LaserScan and the deploy controller's
 command (NumPy only, one thread), for the bundled P2P policy; prints one JSON line.
 
-Run from the repository root: python bench/deploy_controller.py
+Run from the repository root: python bench/deploy_controller.py [--smoke]   (--smoke: a few calls of each)
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ import numpy as np  # noqa: E402
 from autorl_nav.deploy.controller import Controller  # noqa: E402
 from autorl_nav.deploy.node_core import NavCore  # noqa: E402
 from autorl_nav.deploy.scan import resample_scan  # noqa: E402
+from smoke import SMOKE  # noqa: E402
 
-POLICY, CALLS = "ddpg-hand", 2000
+POLICY, CALLS = "ddpg-hand", 20 if SMOKE else 2000
 SCANNER = dict(angle_min=-math.radians(135.0), angle_increment=math.radians(0.5), count=541)  # a 270 deg scanner
 
 

@@ -4,7 +4,8 @@ of the default recipe in train_gdc3_wing with one of the two and prints one JSON
 collision curves (100 episodes every 100k env steps).
 
 Run from the repository root: python bench/embed_init_trial.py small|fan_in [steps] [first seed] [buffer]
-(defaults 500000 0 and TrainConfig's replay size, 10**6 since 2026-12-22; about 7 minutes on 2 idle cores)
+(defaults 500000 0 and TrainConfig's replay size, 10**6 since 2026-12-22; about 7 minutes on 2 idle cores;
+--smoke: the arm defaults to small, and 2 agents train a few chunks)
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from autorl_nav.train import ddpg  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
+from smoke import ARGS, SMOKE, TRAIN  # noqa: E402
 
 
 def critic_with_fan_in_embedding(key, obs_dim, embed, joint, act_dim=2, bias_init="fan_in"):
@@ -38,17 +40,17 @@ def critic_with_fan_in_embedding(key, obs_dim, embed, joint, act_dim=2, bias_ini
 
 def main() -> None:
     use_cpu_cores()  # before JAX computes: the 4 agents split over the cores
-    arm = sys.argv[1]
-    steps = int(sys.argv[2]) if len(sys.argv) > 2 else 500_000
-    first = int(sys.argv[3]) if len(sys.argv) > 3 else 0
-    buffer = int(sys.argv[4]) if len(sys.argv) > 4 else TrainConfig.buffer_size
+    arm = ARGS[0] if ARGS or not SMOKE else "small"
+    steps = int(ARGS[1]) if len(ARGS) > 1 else TRAIN["total_steps"] if SMOKE else 500_000
+    first = int(ARGS[2]) if len(ARGS) > 2 else 0
+    buffer = int(ARGS[3]) if len(ARGS) > 3 else TRAIN["buffer_size"] if SMOKE else TrainConfig.buffer_size
     if arm not in ("small", "fan_in"):
         raise SystemExit(f"first argument: small or fan_in, not {arm!r}")
     if arm == "fan_in":
         ddpg.init_critic = critic_with_fan_in_embedding  # what init_agent calls
-    cfg = make_train_config("p2p", map="train_gdc3_wing", total_steps=steps, eval_every=100_000, eval_episodes=100,
-                            buffer_size=buffer)
-    seeds = list(range(first, first + 4))
+    cfg = make_train_config("p2p", **{**dict(map="train_gdc3_wing", eval_every=100_000, eval_episodes=100),
+                                      **(TRAIN if SMOKE else {}), "total_steps": steps, "buffer_size": buffer})
+    seeds = list(range(first, first + (2 if SMOKE else 4)))
     start = time.time()
     with tempfile.TemporaryDirectory() as out:
         res = train(cfg, stack_hparams([make_hparams("p2p") for _ in seeds]),

@@ -1,7 +1,8 @@
 """Evaluation throughput: DWA on 1,000 P2P episodes (5-10 m) in willow_garage among 20 pedestrians, as
 `autorl-nav evaluate` runs them (one vmapped batch, each episode to its own time limit); prints one JSON line.
 
-Run from the repository root: python bench/evaluation.py [--episodes 1000] [--policy dwa]
+Run from the repository root: python bench/evaluation.py [--episodes 1000] [--policy dwa] [--smoke]
+(--smoke: 4 episodes)
 The episodes are drawn (NumPy, PRM-checked) and the rollout compiled before the timed run.
 """
 
@@ -20,6 +21,7 @@ import jax  # noqa: E402
 
 from autorl_nav.eval.cells import DEFAULT_BUCKET, Cell  # noqa: E402
 from autorl_nav.eval.evaluate import Evaluation, resolve  # noqa: E402
+from smoke import HELP  # noqa: E402
 
 MAP, PEDESTRIANS = "willow_garage", 20
 
@@ -29,7 +31,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--policy", default="dwa")
+    ap.add_argument("--smoke", action="store_true", help=HELP)
     args = ap.parse_args()
+    args.episodes = 4 if args.smoke else args.episodes
     cell = Cell(MAP, "p2p", "pedestrians", PEDESTRIANS, DEFAULT_BUCKET["p2p"])
     with tempfile.TemporaryDirectory() as out:
         ev = Evaluation([resolve(args.policy)], [cell], args.episodes, out)

@@ -3,7 +3,7 @@ replay memory, one advised (huge_pages.advise_huge_pages) and one not, trained b
 alternating calls; prints one JSON line with ms per iteration of each and their ratio per pair.
 
 Run from the repository root: python bench/huge_pages.py [K] [PAIRS]   (defaults 16 and 12; ~3 min on 2 CPU cores;
-K = 8 under `taskset -c 0` times one core)
+K = 8 under `taskset -c 0` times one core; --smoke: 2 agents, a small replay memory, 1 pair of short calls)
 """
 
 from __future__ import annotations
@@ -18,13 +18,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
+from smoke import ARGS, SMOKE, TRAIN  # noqa: E402
 
-ITERS_PER_CALL = 50
+ITERS_PER_CALL = 2 if SMOKE else 50
 
 
 def main() -> None:
-    k = int(sys.argv[1]) if len(sys.argv) > 1 else 16
-    pairs = int(sys.argv[2]) if len(sys.argv) > 2 else 12
+    k = int(ARGS[0]) if len(ARGS) > 0 else 2 if SMOKE else 16
+    pairs = int(ARGS[1]) if len(ARGS) > 1 else 1 if SMOKE else 12
     devices = use_cpu_cores()
     import jax
     import train_throughput as tt
@@ -34,7 +35,8 @@ def main() -> None:
     from autorl_nav.train.huge_pages import advise_huge_pages
     from autorl_nav.train.loop import run_chunk, worlds
 
-    cfg = make_train_config("p2p", learning_starts=0, iters_per_chunk=ITERS_PER_CALL)
+    cfg = make_train_config("p2p", learning_starts=0, iters_per_chunk=ITERS_PER_CALL,
+                            **({"buffer_size": TRAIN["buffer_size"]} if SMOKE else {}))
     world, _ = worlds(cfg)
     hp, world, first, sharding = tt.population(k, cfg, world)
     first, _ = run_chunk(cfg, hp, world, first, sharding)  # compiles

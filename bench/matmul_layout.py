@@ -4,7 +4,7 @@ and the mixed layout XLA picks when the (B, n_in) input's transpose is left to i
 JSON line per product.
 
 Run from the repository root: taskset -c 0 python bench/matmul_layout.py   (one core, as each device of a split
-population runs; ~30 s)
+population runs; ~30 s; --smoke: a few calls of each)
 """
 
 from __future__ import annotations
@@ -16,9 +16,11 @@ import time
 import jax
 import jax.numpy as jnp
 
+from smoke import SMOKE
+
 AGENTS, BATCH, N_IN, N_OUT = 8, 256, 198, 50  # the actor's and critic embedding's first layer, 8 agents vmapped
-CALLS, REPEATS = 200, 5
-GEMM_N = 2048
+CALLS, REPEATS = (2, 1) if SMOKE else (200, 5)
+GEMM_N = 256 if SMOKE else 2048
 
 
 def best_seconds(fn, *args, calls: int = CALLS) -> float:

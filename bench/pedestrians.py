@@ -1,7 +1,8 @@
 """P2P env steps/s with 40 pedestrians against none (batch 1024, willow_garage; calls of the two envs alternate), and
 pysocialforce stepping one 40-pedestrian scene, in the same run; prints one JSON line.
 
-Run from the repository root: python bench/pedestrians.py   (progress goes to stderr; needs the test extra)
+Run from the repository root: python bench/pedestrians.py [--smoke]   (progress goes to stderr; needs the test extra;
+--smoke: a small batch, a few steps, the liveness of one building)
 pysocialforce runs in a subprocess of its own (its numba LLVM stays out of the process that runs XLA).
 """
 
@@ -26,10 +27,12 @@ from autorl_nav.env.env import NavEnv, social_force_params  # noqa: E402
 from autorl_nav.eval.crowd import crowd_liveness  # noqa: E402
 from autorl_nav.sim.maps import bundled_map_names  # noqa: E402
 from autorl_nav.env.world_cache import get_world  # noqa: E402
+from smoke import SMOKE  # noqa: E402
 
-MAP, BATCH, PEDS = "willow_garage", 1024, 40
-STEPS, REPEATS = 20, 15  # env steps per jit call, timed calls of each env
-PSF_STEPS = 200  # pysocialforce scene steps timed (after 5 untimed)
+MAP, BATCH, PEDS = "willow_garage", 8 if SMOKE else 1024, 40
+STEPS, REPEATS = (2, 1) if SMOKE else (20, 15)  # env steps per jit call, timed calls of each env
+PSF_STEPS = 5 if SMOKE else 200  # pysocialforce scene steps timed (after 5 untimed)
+LIVENESS_STEPS = 5 if SMOKE else 500  # control periods of each building's liveness walk
 
 PSF_SCRIPT = """
 import json, sys, time
@@ -114,8 +117,9 @@ def main() -> None:
     psf_rate = json.loads(done.stdout.strip().splitlines()[-1])["steps_per_s"]
     log(f"pysocialforce, one scene of {PEDS}: {psf_rate:,.1f} steps/s")
     live = {}
-    for name in bundled_map_names():  # 40 pedestrians, 500 steps, as the liveness tests
-        stats = crowd_liveness(get_world(name), social_force_params(make_params("p2p")), n=PEDS,
+    for name in bundled_map_names()[:1] if SMOKE else bundled_map_names():  # 40 pedestrians, 500 steps, as the
+        # liveness tests
+        stats = crowd_liveness(get_world(name), social_force_params(make_params("p2p")), n=PEDS, steps=LIVENESS_STEPS,
                                substeps=make_config("p2p").ped_substeps)
         live[name] = {k: round(v, 4) for k, v in stats.items()}
         log(f"liveness {name}: {live[name]}")

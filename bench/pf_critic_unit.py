@@ -2,12 +2,17 @@
 which the unit is active (> 0), per agent, read from a run directory's checkpoint.
 
 python bench/pf_critic_unit.py RUN_DIR    # a run of `autorl-nav train --task pf` with the paper's critic [62, 1]
+python bench/pf_critic_unit.py --smoke    # a run of a few chunks, trained into a temporary folder first
+
+Prints one JSON line per agent.
 
 Where the unit is off, Q is constant and the actor gets no gradient (bench/README.md, "The PF critic")."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import tempfile
 
 import jax
 import jax.numpy as jnp
@@ -16,6 +21,7 @@ import numpy as np
 from autorl_nav.policies.networks import mlp, obs_scale
 from autorl_nav.train.config import make_train_config
 from autorl_nav.train.replay import Replay, sample
+from smoke import HELP, TRAIN
 
 SAMPLES = 8192
 
@@ -33,13 +39,30 @@ def active_fraction(ckpt, agent: int, history: int, scale: np.ndarray) -> float:
 def main() -> None:
     """Print one line per agent."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("run_dir")
+    p.add_argument("run_dir", nargs="?", help="a run directory of autorl-nav train --task pf (not with --smoke)")
+    p.add_argument("--smoke", action="store_true", help=HELP)
     args = p.parse_args()
-    ckpt = np.load(f"{args.run_dir}/checkpoint.npz")
+    if args.smoke == bool(args.run_dir):
+        p.error("give RUN_DIR or --smoke")
+    if args.run_dir:
+        report(args.run_dir)
+        return
+    from autorl_nav.train.config import make_hparams, stack_hparams
+    from autorl_nav.train.loop import train
+
+    with tempfile.TemporaryDirectory() as tmp:
+        train(make_train_config("pf", **TRAIN), stack_hparams([make_hparams("pf")]),
+              jax.random.split(jax.random.key(0), 1), out_dir=tmp, progress=False)
+        report(tmp)
+
+
+def report(run_dir: str) -> None:
+    """Print one JSON line per agent of the run's checkpoint: how often its 1-unit layer is active."""
+    ckpt = np.load(f"{run_dir}/checkpoint.npz")
     cfg = make_train_config("pf")
     for agent in range(ckpt[".replay.frames"].shape[0]):
         frac = active_fraction(ckpt, agent, cfg.env.history, obs_scale(cfg.env))
-        print(f"agent {agent}: the 1-unit layer is active on {frac:.3f} of {SAMPLES} replay samples")
+        print(json.dumps({"agent": agent, "active_fraction": round(frac, 4), "samples": SAMPLES}))
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 JSON line.
 
 Run from the repository root: python bench/population_memory.py [K] [transitions per agent] [replay dtype]
-(defaults 16 1000000 float32; 1-2 min on 2 CPU cores, most of it compiling)
+(defaults 16 1000000 float32; 1-2 min on 2 CPU cores, most of it compiling; --smoke: 2 agents x 2000)
 """
 
 from __future__ import annotations
@@ -22,13 +22,14 @@ from autorl_nav.train.config import make_hparams, make_train_config, stack_hpara
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
 from autorl_nav.train.replay import replay_bytes  # noqa: E402
+from smoke import ARGS, SMOKE  # noqa: E402
 
 
 def main() -> None:
     devices = use_cpu_cores()  # before JAX computes, as the CLI does
-    k = int(sys.argv[1]) if len(sys.argv) > 1 else 16
-    transitions = int(sys.argv[2]) if len(sys.argv) > 2 else 1_000_000
-    dtype = sys.argv[3] if len(sys.argv) > 3 else "float32"
+    k = int(ARGS[0]) if len(ARGS) > 0 else 2 if SMOKE else 16
+    transitions = int(ARGS[1]) if len(ARGS) > 1 else 2_000 if SMOKE else 1_000_000
+    dtype = ARGS[2] if len(ARGS) > 2 else "float32"
     cfg = make_train_config("p2p", buffer_size=transitions, replay_dtype=dtype, learning_starts=0, iters_per_chunk=2,
                             total_steps=3 * 2 * 8, eval_every=10**9, eval_episodes=4)  # 3 chunks, one evaluation
     hp = stack_hparams([make_hparams("p2p") for _ in range(k)])

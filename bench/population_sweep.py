@@ -7,6 +7,7 @@ Usage (from the repository root):
       "critic_joint=(50,20,10,10)"
 The first argument is a Python list of make_hparams keyword dicts (one agent each; env fields such as reward
 or goal_min_dist go to make_params), the second the budget in minutes; then static TrainConfig overrides k=v.
+With --smoke and no arguments: 2 default agents train a few chunks.
 """
 
 from __future__ import annotations
@@ -26,14 +27,16 @@ import numpy as np  # noqa: E402
 from autorl_nav.train.config import make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
+from smoke import ARGS, SMOKE, TRAIN  # noqa: E402
 
 
 def main() -> None:
     use_cpu_cores()  # before JAX computes: the population split over the cores (train.devices)
-    variants, minutes = eval(sys.argv[1], {"dict": dict}), float(sys.argv[2])  # a list of dicts, by design
-    static = {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in sys.argv[3:])}
+    args = ARGS or (["[dict()]*2", "10"] if SMOKE else [])
+    variants, minutes = eval(args[0], {"dict": dict}), float(args[1])  # a list of dicts, by design
+    static = {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in args[2:])}
     cfg = make_train_config("p2p", **{**dict(map="train_gdc3_wing", total_steps=10**9, eval_every=50_000,
-                                             eval_episodes=100), **static})
+                                             eval_episodes=100), **(TRAIN if SMOKE else {}), **static})
     hp = stack_hparams([make_hparams("p2p", **v) for v in variants])
     keys = jax.vmap(jax.random.key)(jnp.arange(len(variants)))
     with tempfile.TemporaryDirectory() as out:

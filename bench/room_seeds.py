@@ -8,10 +8,12 @@ Usage (from the repository root):
   python bench/room_seeds.py 16 60000 "dict(target_noise=0.0)"          # a make_hparams variant
   python bench/room_seeds.py 16 60000 "dict(n_step=1)"                  # one-step returns
   python bench/room_seeds.py 16 200000 "dict()" 50000                   # evaluate every 50k steps
+  python bench/room_seeds.py --smoke                                    # 2 seeds, a few chunks, short evaluations
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -27,6 +29,7 @@ from autorl_nav.train.config import stack_hparams  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios, rollouts  # noqa: E402
 from autorl_nav.train.loop import train  # noqa: E402
+from smoke import ARGS, SMOKE, TRAIN  # noqa: E402
 from tests.test_learning import room_setup  # noqa: E402
 
 
@@ -47,9 +50,12 @@ def failure_modes(tr) -> dict:
 
 def main() -> None:
     use_cpu_cores()  # before JAX computes: the population split over the cores (train.devices)
-    seeds, steps = int(sys.argv[1]), int(sys.argv[2])
-    variant = eval(sys.argv[3], {"dict": dict}) if len(sys.argv) > 3 else {}  # a dict, by design
-    world, cfg, hp = room_setup(steps, int(sys.argv[4]) if len(sys.argv) > 4 else steps, **variant)
+    args = ARGS or ([2, TRAIN["total_steps"]] if SMOKE else [])
+    seeds, steps = int(args[0]), int(args[1])
+    variant = eval(args[2], {"dict": dict}) if len(args) > 2 else {}  # a dict, by design
+    world, cfg, hp = room_setup(steps, int(args[3]) if len(args) > 3 else steps, **variant)
+    if SMOKE:
+        cfg = dataclasses.replace(cfg, **{k: v for k, v in TRAIN.items() if k not in ("total_steps", "eval_every")})
     t0 = time.perf_counter()
     res = train(cfg, stack_hparams([hp] * seeds), jax.random.split(jax.random.key(0), seeds), world=world)
     success = np.asarray(res.curves["success"])

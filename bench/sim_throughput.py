@@ -27,9 +27,9 @@ from autorl_nav.sim.grid import map_geometry  # noqa: E402
 from autorl_nav.sim.lidar import beam_angles, cast_rays  # noqa: E402
 from autorl_nav.sim.maps import load_map  # noqa: E402
 from numpy_step import NumpyP2P  # noqa: E402
+from smoke import SMOKE  # noqa: E402
 from tests.reference.lidar_ref import exact_scan  # noqa: E402
 
-SMOKE = "--smoke" in sys.argv[1:]  # tests/test_bench_smoke.py: the script runs and prints its line
 MAP = "willow_garage"
 BATCH = 32 if SMOKE else 1024
 JAX_STEPS, JAX_REPEATS = (5, 2) if SMOKE else (100, 10)  # scan length per jit call [steps], timed calls

@@ -6,7 +6,8 @@ bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
                                        [--target-noise 0.2] [--n-step 1] [--buffer-size 200000] [--sb3-seed 1] [--sb3-threads 1]
                                        [--sb3-nets stock] [--sb3-envs 1] [--sb3-preact-penalty]
-                                       [--checkpoint-minutes 0]
+                                       [--checkpoint-minutes 0] [--smoke]
+(--smoke: one evaluation of each method after a few hundred steps, short episodes, the figure in a temporary folder)
 """
 
 from __future__ import annotations
@@ -32,9 +33,13 @@ from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train, worlds  # noqa: E402
+from smoke import HELP, SMOKE, TRAIN  # noqa: E402
 
 TARGET = 0.54  # the paper's hand-tuned P2P training objective
 MAP = "train_gdc3_wing"
+EVAL_EPISODES, EVAL_STEPS = (TRAIN["eval_episodes"], TRAIN["eval_max_steps"]) if SMOKE else (100, 500)  # held-out
+# episodes per evaluation of each method, SB3's episode limit [steps]
+SMOKE_TRAIN = {k: v for k, v in TRAIN.items() if k not in ("total_steps", "eval_every")} if SMOKE else {}
 
 
 def first_time(points: list[tuple[float, int, float]], target: float):
@@ -63,8 +68,10 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
     seeds). Wall-clock is that of the whole population, checkpoint writes included (checkpoint_every_s as
     train()'s; the runs until 2026-12-22 afternoon wrote one, replay memories included, at every evaluation)."""
-    cfgs = {make_train_config("p2p", p, map=MAP, total_steps=10**9, eval_every=eval_every, eval_episodes=100,
-                              update_backend=backend, n_step=n_step, buffer_size=buffer_size, **(widths or {}))
+    cfgs = {make_train_config("p2p", p, **{**dict(map=MAP, total_steps=eval_every if SMOKE else 10**9,
+                                                  eval_every=eval_every, eval_episodes=EVAL_EPISODES,
+                                                  update_backend=backend, n_step=n_step, buffer_size=buffer_size),
+                                           **SMOKE_TRAIN, **(widths or {})})
             for p in presets}
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
@@ -126,7 +133,8 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
     from sb3_ddpg import sb3_ddpg
 
     torch.set_num_threads(threads)
-    cfg = make_train_config("p2p", map=MAP, eval_episodes=100, n_step=n_step, buffer_size=buffer_size, **(widths or {}))
+    cfg = make_train_config("p2p", **{**dict(map=MAP, eval_episodes=EVAL_EPISODES, n_step=n_step,
+                                             buffer_size=buffer_size), **SMOKE_TRAIN, **(widths or {})})
     hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
     params = hp.env
     world, eval_world = worlds(cfg)
@@ -137,7 +145,7 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
     while time.perf_counter() - t0 - spent_eval < minutes * 60:
         model.learn(total_timesteps=eval_every, reset_num_timesteps=False)
         e0 = time.perf_counter()
-        diagnostics.append(sb3_success(model, cfg, params, eval_world, scenarios, 500))
+        diagnostics.append(sb3_success(model, cfg, params, eval_world, scenarios, EVAL_STEPS))
         points.append((round(e0 - t0 - spent_eval, 1), model.num_timesteps, diagnostics[-1]["success"]))
         spent_eval += time.perf_counter() - e0
         print(f"[sb3] {points[-1]} {diagnostics[-1]}", file=sys.stderr, flush=True)
@@ -200,7 +208,10 @@ def main() -> None:
                    help="minutes between our checkpoints, as autorl-nav train's (0: every evaluation, as before)")
     p.add_argument("--tag", default="", help="suffix of the figure's file name")
     p.add_argument("--ours-from", type=Path, help="take our lines from this earlier output instead of training again")
+    p.add_argument("--smoke", action="store_true", help=HELP)
     args = p.parse_args()
+    if args.smoke:
+        args.seeds, args.presets, args.minutes, args.eval_every = 1, "default", 0.01, 64  # one chunk of 8 envs
     widths = parse_widths(args.widths)
     if args.ours_from:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
@@ -216,7 +227,12 @@ def main() -> None:
                           "final_success": r["points"][-1][2], "final_env_steps": r["points"][-1][1],
                           "time_to_0.54_s": hit[0] if hit else None, "steps_to_0.54": hit[1] if hit else None,
                           **{k: v for k, v in r.items() if k not in ("method", "seeds")}}))
-    plot(results, ROOT / "bench" / "out" / f"time_to_success_{args.minutes:g}min{args.tag}.png")
+    name = f"time_to_success_{args.minutes:g}min{args.tag}.png"
+    if args.smoke:
+        with tempfile.TemporaryDirectory() as tmp:
+            plot(results, Path(tmp) / name)
+    else:
+        plot(results, ROOT / "bench" / "out" / name)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """DDPG training throughput of the vmapped population trainer vs Stable-Baselines3 DDPG on the same env and networks;
 prints one JSON line per population size K, backend and replay frame dtype (RUNS).
 
-Run from the repository root: python bench/train_throughput.py   (progress goes to stderr; ~5 min on 2 CPU cores)
+Run from the repository root: python bench/train_throughput.py [--smoke]   (progress goes to stderr; ~5 min on 2 CPU
+cores; --smoke: one 2-agent population per backend, a small replay memory, short calls)
 """
 
 from __future__ import annotations
@@ -29,14 +30,18 @@ from autorl_nav.train.ddpg import init_agent, update  # noqa: E402
 from autorl_nav.train.devices import placed_like, spread, use_cpu_cores  # noqa: E402
 from autorl_nav.train.huge_pages import advise_huge_pages  # noqa: E402
 from autorl_nav.train.loop import _init, agent_sharding, run_chunk, worlds  # noqa: E402
+from smoke import SMOKE, TRAIN  # noqa: E402
 
 MAP = "train_gdc3_wing"
 RUNS = (("jax", "float32", 1), ("jax", "float32", 16), ("jax", "float16", 16),  # TrainConfig.update_backend,
         ("torch", "float32", 1), ("torch", "float32", 16))                     # replay_dtype, population size
-ITERS_PER_CALL = 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200 updates per agent
-REPEATS = 5  # timed calls per population and buffer state
-GEMM_N, GEMM_REPEATS = 2048, 10
-SB3_WARMUP, SB3_STEPS, SB3_REPEATS = 1000, 1000, 3  # env steps: untimed, then timed blocks per torch thread count
+RUNS = (("jax", "float32", 2), ("torch", "float32", 2)) if SMOKE else RUNS
+ITERS_PER_CALL = 2 if SMOKE else 100  # iterations per timed jit call (iters_per_chunk): n_envs * 100 env steps, 200
+# updates per agent
+REPEATS = 1 if SMOKE else 5  # timed calls per population and buffer state
+GEMM_N, GEMM_REPEATS = (128, 1) if SMOKE else (2048, 10)
+SB3_WARMUP, SB3_STEPS, SB3_REPEATS = (16, 16, 1) if SMOKE else (1000, 1000, 3)  # env steps: untimed, then timed blocks
+# per torch thread count
 SB3_THREADS = (2, 1)  # torch intra-op threads, blocks alternate; 2 threads collapse when another process holds a core
 EPISODE = 100  # steps per synthetic episode in the pre-filled replay (sets `start`, the episode's first step)
 
@@ -206,7 +211,8 @@ def main() -> None:
     log(f"JAX {jax.__version__} on {jax.devices()[0].platform}, torch {torch.__version__}, "
         f"{os.cpu_count()} CPUs, load average {load:.2f}")
     torch.set_num_threads(2)
-    cfg = make_train_config("p2p", learning_starts=0, iters_per_chunk=ITERS_PER_CALL)
+    cfg = make_train_config("p2p", learning_starts=0, iters_per_chunk=ITERS_PER_CALL,
+                            **({"buffer_size": TRAIN["buffer_size"]} if SMOKE else {}))
     world, _ = worlds(cfg)
     flops = analytic_flops(cfg)
     flops_xla = xla_flops(cfg, world)

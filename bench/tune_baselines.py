@@ -6,7 +6,8 @@ the baseline benchmark (bench/baselines.py, EPISODE_SEED) does not use. Prints o
 best candidate; writes every candidate to bench/out/tune_<method>.json. Copy the winner into APF_DEFAULTS /
 DWA_DEFAULTS by hand (docs/baselines.md records the result).
 
-Run from the repository root: python bench/tune_baselines.py [--method apf|dwa|both] [--candidates 64]
+Run from the repository root: python bench/tune_baselines.py [--method apf|dwa|both] [--candidates 64] [--smoke]
+(--smoke: the defaults and one candidate on 4 short episodes; the candidates' files go to a temporary folder)
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -31,8 +33,9 @@ from autorl_nav.eval.episodes import scenarios  # noqa: E402
 from autorl_nav.eval.rollout import rollout  # noqa: E402
 from autorl_nav.policies.apf import APF_DEFAULTS, APFParams, apf_policy  # noqa: E402
 from autorl_nav.policies.dwa import DWA_DEFAULTS, DWAParams, dwa_policy  # noqa: E402
+from smoke import HELP, SMOKE  # noqa: E402
 
-MAP, EPISODES, STEPS, TUNE_SEED = "train_gdc3_wing", 100, 500, 4_000_037
+MAP, EPISODES, STEPS, TUNE_SEED = "train_gdc3_wing", 4 if SMOKE else 100, 20 if SMOKE else 500, 4_000_037
 RANGES = {  # name: (low, high, log)
     "apf": {"attract": (0.3, 3.0, True), "repulse": (0.01, 2.0, True), "influence": (0.4, 2.5, False),
             "turn_gain": (0.5, 3.0, False), "slow_radius": (0.2, 1.5, False), "clearance_slow": (0.1, 1.0, False),
@@ -58,7 +61,7 @@ def candidates(method: str, n: int, seed: int) -> list[dict]:
     return out
 
 
-def score(method: str, cands: list[dict], chunk: int = 8) -> list[dict]:
+def score(method: str, cands: list[dict], chunk: int = 2 if SMOKE else 8) -> list[dict]:
     """Success, collision and timeout fractions of every candidate on the tuning episodes."""
     _, params_type, make = METHODS[method]
     cfg = make_config("p2p")
@@ -91,12 +94,23 @@ def main() -> None:
     ap.add_argument("--method", choices=("apf", "dwa", "both"), default="both")
     ap.add_argument("--candidates", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--smoke", action="store_true", help=HELP)
     args = ap.parse_args()
-    out = Path(__file__).parent / "out"
-    out.mkdir(exist_ok=True)
-    for method in (("apf", "dwa") if args.method == "both" else (args.method,)):
+    methods = ("apf", "dwa") if args.method == "both" else (args.method,)
+    if args.smoke:
+        with tempfile.TemporaryDirectory() as tmp:
+            tune(methods, 1, args.seed, Path(tmp))
+    else:
+        out = Path(__file__).parent / "out"
+        out.mkdir(exist_ok=True)
+        tune(methods, args.candidates, args.seed, out)
+
+
+def tune(methods: tuple[str, ...], n: int, seed: int, out: Path) -> None:
+    """Search each method with n random candidates; print its best, save all of them to out/tune_<method>.json."""
+    for method in methods:
         t0 = time.perf_counter()
-        rows = score(method, candidates(method, args.candidates, args.seed))
+        rows = score(method, candidates(method, n, seed))
         (out / f"tune_{method}.json").write_text(json.dumps(rows, indent=1))
         best = max(rows, key=lambda r: (r["success"], -r["collision"]))
         print(json.dumps({"method": method, "candidates": len(rows), "defaults_success": rows[0]["success"],

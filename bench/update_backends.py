@@ -2,7 +2,8 @@
 bfloat16) and in PyTorch (bmm), the full JAX update of a 16-agent population under XLA CPU flags, and the same
 update in PyTorch (autorl_nav.train.torch_update) with its mfu.
 
-Prints one JSON line per variant. Run from the repository root: python bench/update_backends.py (~3 min).
+Prints one JSON line per variant. Run from the repository root: python bench/update_backends.py [--smoke] (~3 min;
+--smoke: 2 agents, a small replay memory, a few gradients, XLA's default flags only).
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ import sys
 import time
 from pathlib import Path
 
+from smoke import SMOKE, TRAIN
+
 ROOT = Path(__file__).resolve().parents[1]
-K, BATCH, SIZES = 16, 256, (198, 50, 20, 10, 2)  # the paper's P2P actor on a theta_n = 3 observation
-STEPS = 100  # gradients per timed call
+K, BATCH, SIZES = 2 if SMOKE else 16, 256, (198, 50, 20, 10, 2)  # the paper's P2P actor on a theta_n = 3 observation
+STEPS = 2 if SMOKE else 100  # gradients per timed call
 FLAGS = ("", "--xla_cpu_use_thunk_runtime=false", "--xla_cpu_use_xnnpack=true", "--xla_cpu_use_onednn=true",
-         "--xla_cpu_multi_thread_eigen=false", "--xla_cpu_enable_fast_math=true")
+         "--xla_cpu_multi_thread_eigen=false", "--xla_cpu_enable_fast_math=true")[: 1 if SMOKE else None]
+REPLAY = {"buffer_size": TRAIN["buffer_size"]} if SMOKE else {}  # TrainConfig overrides of the full updates
 MLP_FLOPS = 3 * 2 * K * BATCH * sum(a * b for a, b in zip(SIZES[:-1], SIZES[1:]))  # forward + two backward matmuls
 
 
@@ -84,8 +88,8 @@ def full_update(flags: str) -> float:
         "from autorl_nav.train.config import make_train_config, make_hparams, stack_hparams\n"
         "from autorl_nav.train.ddpg import init_agent, update\n"
         "from autorl_nav.train.loop import worlds\n"
-        f"K, N = {K}, 50\n"
-        "cfg = make_train_config('p2p', learning_starts=0)\n"
+        f"K, N = {K}, {STEPS if SMOKE else 50}\n"
+        f"cfg = make_train_config('p2p', learning_starts=0, **{REPLAY!r})\n"
         "world, _ = worlds(cfg)\n"
         "hp = stack_hparams([make_hparams('p2p')] * K)\n"
         "st = jax.jit(jax.vmap(lambda h, k: init_agent(cfg, h, world, k)))(hp, jax.random.split(jax.random.key(0), K))\n"
@@ -121,7 +125,7 @@ def torch_full_update() -> dict:
     from train_throughput import analytic_flops
 
     torch.set_num_threads(2)
-    cfg = make_train_config("p2p", learning_starts=0)
+    cfg = make_train_config("p2p", learning_starts=0, **REPLAY)
     world, _ = worlds(cfg)
     hp = stack_hparams([make_hparams("p2p")] * K)
     st = jax.jit(jax.vmap(lambda h, k: init_agent(cfg, h, world, k)))(hp, jax.random.split(jax.random.key(0), K))
@@ -132,11 +136,11 @@ def torch_full_update() -> dict:
     actions = torch.rand(K, BATCH, 2, generator=g) * 2 - 1
     rewards, terminated, weight = torch.randn(K, BATCH, generator=g), torch.zeros(K, BATCH), torch.ones(K, BATCH)
     scale = torch.from_numpy(obs_scale(cfg.env))
-    n = 50
+    n = STEPS if SMOKE else 50
     run = lambda: [tu.update(pop, thp, obs, actions, rewards, next_obs, terminated, weight, scale) for _ in range(n)]
     ups = K * n / best_seconds(run)
     a, b = torch.randn(2048, 2048), torch.randn(2048, 2048)
-    gemm = 2 * 2048**3 / best_seconds(lambda: a @ b, 10) / 1e9
+    gemm = 2 * 2048**3 / best_seconds(lambda: a @ b, 1 if SMOKE else 10) / 1e9
     return {"updates_per_s": round(ups), "gemm_gflops_torch": round(gemm), "flops_per_update": analytic_flops(cfg),
             "mfu": round(analytic_flops(cfg) * ups / (gemm * 1e9), 3)}
 
