@@ -16,13 +16,16 @@ from autorl_nav.env.world_cache import get_world
 from autorl_nav.eval.plots import plot_trajectories
 from autorl_nav.eval.rollout import rollout
 from autorl_nav.policies.scripted import random_policy, straight_to_goal
+from autorl_nav.sim.maps import load_map
 
 
 def run_demo(map_name: str, task: str, episodes: int, seed: int, out_dir: Path, steps: int = 500) -> dict:
-    """Roll out both scripted policies on the same evaluation episodes; write trajectories.png/.svg and summary.json."""
+    """Roll out both scripted policies on the same evaluation episodes; write trajectories.png/.svg (map
+    coordinates) and summary.json."""
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     world = get_world(map_name)
+    shift = np.asarray(load_map(map_name).origin[:2], np.float64)  # map-local (the simulator's) -> map coordinates
     cfg = make_config(task)
     env = NavEnv(cfg)
     params = eval_params(make_params(task))
@@ -42,14 +45,22 @@ def run_demo(map_name: str, task: str, episodes: int, seed: int, out_dir: Path, 
             "mean_steps": float(tr.length.mean()),
         }
         drawn[policy.name] = [
-            {"poses": tr.poses[i, : tr.length[i] + 1], "goal": np.asarray(scenarios.goal[i]), "success": tr.success[i],
-             "path": np.asarray(scenarios.path[i, : int(scenarios.path_len[i])]) if task == "pf" else None}
+            {"poses": _shifted(tr.poses[i, : tr.length[i] + 1], shift), "goal": _shifted(scenarios.goal[i], shift),
+             "success": tr.success[i],
+             "path": _shifted(scenarios.path[i, : int(scenarios.path_len[i])], shift) if task == "pf" else None}
             for i in range(episodes)
         ]
     occupied = np.asarray(world.sector_dist[0]) == 255
-    figs = plot_trajectories(occupied, float(world.resolution), tuple(np.asarray(world.origin)), drawn,
+    figs = plot_trajectories(occupied, float(world.resolution), tuple(_shifted(world.origin, shift)), drawn,
                              out_dir / "trajectories", title=f"{task.upper()} in {map_name}: {episodes} evaluation episodes")
     summary["figures"] = [str(p) for p in figs]
     summary["wall_s"] = round(time.perf_counter() - t0, 2)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _shifted(xy, shift: np.ndarray) -> np.ndarray:
+    """(..., 2 or 3) float64 points or poses with shift (2,) [m] added to x and y (a heading is kept)."""
+    out = np.array(xy, np.float64)
+    out[..., :2] += shift
+    return out

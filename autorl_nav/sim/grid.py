@@ -1,8 +1,15 @@
-"""The World pytree: what the JAX simulator needs from a map, precomputed in NumPy before jit."""
+"""The World pytree: what the JAX simulator needs from a map, precomputed in NumPy before jit.
+
+Every position the simulator, tasks, planners and policies see is map-local: the map's origin (the YAML's lower-left
+corner of cell (0, 0)) is (0, 0), so float32 keeps its millimetres on a map far from its frame's origin (UTM, say).
+The map's real origin is kept, float64, in MapGeometry.map_origin; add its (x, y) to report positions in map
+coordinates (the origin's yaw, which map_server's users mostly ignore, is not applied).
+"""
 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import tempfile
 import zipfile
@@ -16,6 +23,7 @@ import numpy as np
 from scipy import ndimage
 
 from autorl_nav.sim.maps import MapError, OccupancyMap
+from autorl_nav.sim.planner import PlanningError
 from autorl_nav.sim.sectors import sector_distance_fields
 
 
@@ -54,7 +62,7 @@ class WorldConfig:
 
 
 class World(NamedTuple):
-    """A building as arrays; the grid frame has cell (0, 0) at `origin`, x along columns, y along rows."""
+    """A building as arrays, map-local frame: the padded grid's cell (0, 0) at `origin`, x along columns, y along rows."""
 
     sector_dist: jax.Array  # (K, H, W) uint8: safe ray travel from each cell per direction sector [cells]; 255 = obstacle
     nearest: jax.Array  # (H, W, 2) int16: (iy, ix) of the obstacle cell nearest to each cell centre
@@ -68,7 +76,7 @@ class World(NamedTuple):
     ped_routes: jax.Array  # (Q, Q, R, 2) float32: route vertices from node i to node j [m], padded with the last
     ped_route_len: jax.Array  # (Q, Q) int32: vertex count of each route, 0 where there is none
     resolution: jax.Array  # () float32 [m / cell]
-    origin: jax.Array  # (2,) float32: world position of the lower-left corner of cell (0, 0) [m]
+    origin: jax.Array  # (2,) float32: map-local position of the lower-left corner of padded cell (0, 0): (-res, -res) [m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,15 +87,16 @@ class MapGeometry:
     clearance_m: np.ndarray  # (H, W) float32: distance from each cell centre to the nearest obstacle square [m]
     region: np.ndarray  # (H, W) bool: largest connected set of cells where the robot's disc fits
     resolution: float  # [m / cell]
-    origin: tuple[float, float]  # [m]
+    origin: tuple[float, float]  # map-local lower-left corner of padded cell (0, 0): (-res, -res) [m]
     name: str
+    map_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the map's own origin (x, y, yaw), float64 [m, m, rad]
 
 
 def map_geometry(occ_map: OccupancyMap, robot_radius: float) -> MapGeometry:
     """Close the border, measure clearance and keep the largest region where the robot fits."""
     occupied = np.pad(occ_map.occupied, 1, constant_values=True)
     res = occ_map.resolution
-    origin = (occ_map.origin[0] - res, occ_map.origin[1] - res)
+    origin = (-res, -res)  # map-local: the map's origin, the corner of its cell (0, 0), is (0, 0)
     if occupied.all():
         raise MapError(f"{occ_map.name}: the map has no free cell")
     _, (iy, ix) = ndimage.distance_transform_edt(~occupied, return_indices=True)
@@ -98,7 +107,27 @@ def map_geometry(occ_map: OccupancyMap, robot_radius: float) -> MapGeometry:
         raise MapError(f"{occ_map.name}: no free space fits a robot of radius {robot_radius} m")
     sizes = np.bincount(labels.ravel())[1:]
     region = labels == (1 + int(np.argmax(sizes)))
-    return MapGeometry(occupied, clearance.astype(np.float32), region, res, origin, occ_map.name)
+    return MapGeometry(occupied, clearance.astype(np.float32), region, res, origin, occ_map.name, occ_map.origin)
+
+
+def _check_room(geo: MapGeometry, cfg: WorldConfig) -> None:
+    """MapError naming the map when its region plainly holds no cell pair path_min_m..path_max_m apart (cheap)."""
+    iy, ix = np.nonzero(geo.region)
+    span = (float(np.ptp(ix)) * geo.resolution, float(np.ptp(iy)) * geo.resolution)  # of the cell centres [m]
+    if geo.resolution > cfg.path_max_m:
+        why = f"its cells of {geo.resolution:g} m are farther apart than {cfg.path_max_m:g} m"
+    elif math.hypot(*span) < cfg.path_min_m:
+        why = f"its {np.count_nonzero(geo.region)} cells' centres span only {span[0]:.2f} x {span[1]:.2f} m"
+    else:
+        return
+    raise MapError(f"{geo.name}: the map is too small for the tasks: no start-goal pair {_band(cfg)} apart in the free "
+                   f"region where the robot fits ({why}); use a larger map or finer resolution, or lower "
+                   f"WorldConfig.path_min_m")
+
+
+def _band(cfg: WorldConfig) -> str:
+    """The pooled paths' start-goal distance range, as 'MIN-MAX m'."""
+    return f"{cfg.path_min_m:g}-{cfg.path_max_m:g} m"
 
 
 def _square_distance(iy: np.ndarray, ix: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -112,16 +141,25 @@ def _square_distance(iy: np.ndarray, ix: np.ndarray, shape: tuple[int, int]) -> 
 def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: tuple[np.ndarray, np.ndarray] | None = None) -> World:
     """Precompute skip fields, nearest obstacles, the start region and a path pool (cached on disk)."""
     geo = map_geometry(occ_map, cfg.robot_radius)
+    _check_room(geo, cfg)
     _, (niy, nix) = ndimage.distance_transform_edt(~geo.occupied, return_indices=True)
     iso = np.maximum(ndimage.distance_transform_edt(~geo.occupied) - np.sqrt(2.0), 0.0)
     sectors = _cached(
         ("sectors", geo.occupied.tobytes(), geo.occupied.shape, cfg.sectors, cfg.sector_reach_cells),
         lambda: sector_distance_fields(geo.occupied, iso, cfg.sectors, cfg.sector_reach_cells),
     )
-    if paths is None:
-        paths = guidance_paths(geo, cfg, cfg.path_planner)
+    try:
+        if paths is None:
+            paths = guidance_paths(geo, cfg, cfg.path_planner)
+    except PlanningError as err:
+        raise MapError(f"{geo.name}: no pool of {cfg.n_paths} guidance paths between start-goal pairs {_band(cfg)} "
+                       f"apart in the free region where the robot fits: {err}") from err
     verts, counts = paths
-    nodes, routes, route_len = pedestrian_routes(geo, cfg)
+    try:
+        nodes, routes, route_len = pedestrian_routes(geo, cfg)
+    except PlanningError as err:
+        raise MapError(f"{geo.name}: no routes between {cfg.ped_nodes} pedestrian nodes in the free region where "
+                       f"the robot fits: {err}") from err
     free = np.flatnonzero(geo.region.ravel()).astype(np.int32)
     return World(
         sector_dist=jnp.asarray(sectors),
@@ -165,7 +203,7 @@ def stack_worlds(worlds: list[World]) -> World:
 
 
 def guidance_paths(geo: MapGeometry, cfg: WorldConfig, planner: str = "grid") -> tuple[np.ndarray, np.ndarray]:
-    """(P, V, 2) world-frame guidance paths [m] and (P,) vertex counts from the grid planner or, planner "prm",
+    """(P, V, 2) map-local guidance paths [m] and (P,) vertex counts from the grid planner or, planner "prm",
     the probabilistic roadmap (cached), for build_world(paths=...)."""
     from autorl_nav.sim.planner import path_pool
     from autorl_nav.sim.prm import PRM_VERSION, roadmap_path_pool

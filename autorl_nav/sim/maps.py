@@ -18,6 +18,13 @@ from PIL import Image
 
 MODES = ("trinary", "scale", "raw")
 _NUMERIC_FIELDS = ("resolution", "occupied_thresh", "free_thresh")
+# The largest map accepted [cells]: 3.4 times the largest bundled map (utexas_gdc_1, 1857 x 1255 = 2.33 M cells), e.g.
+# 2828 x 2828 cells (141 m square at 5 cm). Building a world takes about 0.3 kB per cell of a mostly unknown map
+# (utexas_gdc_1: 0.64 GB, 6 s) and 0.7 kB per free cell (a 2000 x 2000 empty room: 2.9 GB, 45 s), so up to 6 GB here.
+MAX_MAP_CELLS = 8_000_000
+# The largest |x|, |y| of a map's origin [m]: beyond any Earth frame (UTM northing < 1e7 m, ECEF < 6.4e6 m). The
+# simulator works in map-local coordinates (the origin at (0, 0)), so the origin's size costs no float32 precision.
+MAX_ORIGIN_M = 1e8
 
 
 class MapError(ValueError):
@@ -35,6 +42,10 @@ class OccupancyMap:
 
     def __post_init__(self) -> None:
         """Check the fields and freeze a private copy of the grid."""
+        cells = int(np.prod(np.shape(self.occupied)))
+        if cells > MAX_MAP_CELLS:
+            raise ValueError(f"{self.name}: the map has {cells:,} cells {np.shape(self.occupied)}, over the limit of "
+                             f"{MAX_MAP_CELLS:,} cells (autorl_nav.sim.maps.MAX_MAP_CELLS)")
         occupied = np.array(self.occupied, dtype=bool)
         if occupied.ndim != 2 or 0 in occupied.shape:
             raise ValueError(f"occupied must be a non-empty (H, W) array, got shape {occupied.shape}")
@@ -44,6 +55,8 @@ class OccupancyMap:
         origin = tuple(float(v) for v in self.origin)
         if len(origin) != 3:
             raise ValueError(f"origin must be (x, y, yaw), got {self.origin!r}")
+        if problem := origin_problem(origin):
+            raise ValueError(f"{self.name}: origin {problem}")
         object.__setattr__(self, "occupied", occupied)
         object.__setattr__(self, "resolution", float(self.resolution))
         object.__setattr__(self, "origin", origin)
@@ -62,6 +75,15 @@ class OccupancyMap:
     def width_m(self) -> float:
         """Extent along x [m]."""
         return self.occupied.shape[1] * self.resolution
+
+
+def origin_problem(origin: tuple[float, float, float]) -> str | None:
+    """What is wrong with a map origin (x, y, yaw) [m, m, rad], or None: it must be finite, |x|, |y| <= MAX_ORIGIN_M."""
+    if not all(math.isfinite(v) for v in origin):
+        return f"must be finite, got {list(origin)}"
+    if max(abs(origin[0]), abs(origin[1])) > MAX_ORIGIN_M:
+        return f"must have |x|, |y| <= {MAX_ORIGIN_M:g} m, got {list(origin)}"
+    return None
 
 
 def occupancy_from_image(
@@ -170,6 +192,8 @@ def _read_yaml(path: Path) -> dict:
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
         raise MapError(f"{path}: field 'origin' must be a list of 3 numbers [x, y, yaw], got {origin!r}")
     meta["origin"] = tuple(_number(path, "origin", v) for v in origin)
+    if problem := origin_problem(meta["origin"]):
+        raise MapError(f"{path}: field 'origin' {problem}")
     if doc["negate"] not in (0, 1) or isinstance(doc["negate"], float):
         raise MapError(f"{path}: field 'negate' must be 0 or 1, got {doc['negate']!r}")
     meta["negate"] = bool(doc["negate"])
@@ -204,9 +228,16 @@ def _read_image(image_path: Path, yaml_path: Path) -> np.ndarray:
     if not image_path.is_file():
         raise MapError(f"{yaml_path}: image file {image_path} not found")
     try:
-        with Image.open(image_path) as image:
+        with Image.open(image_path) as image:  # reads the header only: check the size before decoding
+            width, height = image.size
+            if width * height > MAX_MAP_CELLS:
+                raise MapError(f"{yaml_path}: image file {image_path} is {width} x {height} px = {width * height:,} "
+                               f"cells, over the limit of {MAX_MAP_CELLS:,} cells (autorl_nav.sim.maps.MAX_MAP_CELLS);"
+                               " crop it to the mapped area (moving 'origin' along) or use a coarser resolution")
             image.load()
             return _to_uint8(image)
+    except MapError:
+        raise
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as err:
         raise MapError(f"{yaml_path}: image file {image_path} cannot be decoded as an image: {err}") from err
 
