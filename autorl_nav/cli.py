@@ -78,8 +78,9 @@ def _cmd_search(args: argparse.Namespace) -> int:
     import time
 
     from autorl_nav.env.world_cache import get_world
-    from autorl_nav.search.autorl import Search, SearchSettings
-    from autorl_nav.search.executors import make_executor
+    from autorl_nav.search.autorl import Search, SearchSettings, check_before_start
+    from autorl_nav.search.executors import check_executor, make_executor
+    from autorl_nav.search.storage import keeps_trials, masked
     from autorl_nav.search.presets import get_preset
     from autorl_nav.search.spaces import parse_range
     from autorl_nav.train.config import make_train_config, one_unit_warning, parse_widths
@@ -97,11 +98,24 @@ def _cmd_search(args: argparse.Namespace) -> int:
     settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, **overrides),
                               out_dir=str(out), storage=args.storage, study=args.study, seed=args.seed,
                               ranges=dict(parse_range(r) for r in args.range), phase2_objective=args.phase2_objective,
-                              backend=args.backend, resume=args.resume, widths=widths)
+                              backend=args.backend, resume=args.resume, widths=widths,
+                              ephemeral_storage=args.ephemeral_storage)  # PyTorch checked for --backend torch
+    check_executor(args.executor)  # Ray installed for --executor ray
+    check_before_start(settings)  # --out writable, the storage URL usable: nothing made yet
     get_world(args.map)  # a missing or malformed map fails here, before any training
-    search = Search(settings)  # checks the ranges and the storage, before any training
+    search = Search(settings)  # checks the ranges and opens the storage, before any training
+    if args.resume and not search.stored():
+        _warn(f"--resume: no search stored for study {args.study!r} in {masked(settings.storage_url)}; "
+              f"starting a new one")
     executor = make_executor(args.executor, args.workers, args.address)
-    signal.signal(signal.SIGTERM, _stop_on_sigterm)
+
+    def stop_for_good(signum, frame) -> None:
+        """SIGTERM to a search in memory: as _stop_on_sigterm, without promising a resume."""
+        print("autorl-nav: SIGTERM: stopping the search and its workers (its storage was in memory: its trials "
+              "are lost)", file=sys.stderr)
+        raise SystemExit(128 + signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, _stop_on_sigterm if keeps_trials(settings.storage_url) else stop_for_good)
     try:
         summary = search.run(executor)
     except BaseException:  # SIGTERM, Ctrl-C or an error: no worker trains on after this process
@@ -119,7 +133,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
           f"true objective {w2['reeval']['objective']:.3f} +- {w2['reeval']['objective_se']:.3f}")
     print(f"best policy: {summary['best_policy']}")
     print(f"figures: {', '.join(summary['figures'])}")
-    print(f"trials: {summary['trials_table']}   dashboard: {summary['dashboard']}")
+    print(f"trials: {summary['trials_table']}" + (f"   dashboard: {summary['dashboard']}"
+                                                  if keeps_trials(settings.storage_url) else ""))
     return 0
 
 
@@ -294,6 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
                     help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster)")
     se.add_argument("--storage", help="Optuna storage URL (default: sqlite file study.db in --out)")
+    se.add_argument("--ephemeral-storage", action="store_true",
+                    help="allow a --storage that keeps nothing (sqlite:// in memory): its trials are lost at the end")
     se.add_argument("--study", default="autorl", help="study name prefix (phases are <study>-phase1, -phase2)")
     se.add_argument("--executor", choices=("local", "ray"), default="local",
                     help="where trials train: local processes (--workers) or a Ray cluster (--address; needs ray)")

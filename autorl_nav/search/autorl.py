@@ -5,6 +5,7 @@ as a few vmapped populations (one per static shape), tell all, export the best p
 from __future__ import annotations
 
 import concurrent.futures as cf
+import importlib.util
 import json
 import time
 import warnings
@@ -21,11 +22,12 @@ from autorl_nav.search.report import (best_trial, copy_policy, export_best, phas
                                       write_outputs)
 from autorl_nav.search.spaces import (WIDTH_FIELDS, distributions, search_spaces, seeded_point, space_doc,
                                       width_values)
-from autorl_nav.search.storage import default_url, masked, open_storage, open_study
+from autorl_nav.search.storage import (check_storage_url, check_writable, default_url, masked, open_storage,
+                                       open_study, stores_study)
 from autorl_nav.search.judging import judged, members_tag, missing_seeds, run_key, split_evenly
 from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, failed_outcomes, run_population,
                                       run_reeval, steps_done)
-from autorl_nav.train.config import TrainConfig, stack_hparams
+from autorl_nav.train.config import UPDATE_BACKENDS, TrainConfig, stack_hparams
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
@@ -47,11 +49,16 @@ class SearchSettings:
     backend: str = "jax"  # DDPG update backend
     resume: bool = False
     widths: dict | None = None  # {every WIDTH_FIELDS field: tuple}: phase 1's networks (None: the task's)
+    ephemeral_storage: bool = False  # a storage in memory is meant: its trials are lost at the end, never resumed
 
     def __post_init__(self) -> None:
-        """Reject values out of range, naming the field."""
+        """Reject values out of range, naming the field, and a backend whose package is not installed."""
         if self.phase2_objective not in PHASE2_OBJECTIVES:
             raise ValueError(f"phase2_objective must be one of {PHASE2_OBJECTIVES}, got {self.phase2_objective!r}")
+        if self.backend not in UPDATE_BACKENDS:
+            raise ValueError(f"backend must be one of {UPDATE_BACKENDS}, got {self.backend!r}")
+        if self.backend == "torch" and importlib.util.find_spec("torch") is None:  # else every trial would fail
+            raise ValueError("--backend torch needs PyTorch: pip install 'autorl-nav[torch]' (the CPU build)")
         if self.widths is not None:
             if missing := sorted(set(WIDTH_FIELDS) - set(self.widths)):
                 raise ValueError(f"SearchSettings.widths lacks {missing}; give every one of {WIDTH_FIELDS}")
@@ -61,6 +68,14 @@ class SearchSettings:
     def storage_url(self) -> str:
         """The storage URL in use."""
         return self.storage or default_url(self.out_dir)
+
+
+def check_before_start(settings: SearchSettings) -> None:
+    """StorageError naming the option unless the search can keep what it makes, checked without creating
+    anything: out_dir (or the parent it is made in) writable, the storage URL usable (check_storage_url)."""
+    check_writable(settings.out_dir, "--out")
+    if settings.storage is not None:  # the default one is a file in out_dir
+        check_storage_url(settings.storage, settings.ephemeral_storage)
 
 
 # CMA-ES's initial step as a fraction of each range (None: Optuna's 1/6). Phase 1 starts near its best trial: most
@@ -101,11 +116,16 @@ class Search:
         self.s, self.progress, self.executor = settings, progress, None
         self.out = Path(settings.out_dir).resolve()  # trials remember absolute run directories
         self.spaces = search_spaces(settings.task, settings.ranges, settings.widths)
+        check_before_start(settings)
         if settings.storage is None:  # the default storage lives in the search directory
             self.out.mkdir(parents=True, exist_ok=True)
-        self.storage = open_storage(settings.storage_url)
+        self.storage = open_storage(settings.storage_url, settings.ephemeral_storage)
         self.out.mkdir(parents=True, exist_ok=True)
         self.t0 = self.mark = time.perf_counter()
+
+    def stored(self) -> bool:
+        """Whether the storage already holds this search (its phase-1 study): what --resume continues."""
+        return stores_study(self.storage, f"{self.s.study}-phase1")
 
     def tick(self, study: optuna.Study, every_s: float = 30.0) -> None:
         """Add the seconds since the last tick to the study's "wall_s" (at most every `every_s`), so that a phase's

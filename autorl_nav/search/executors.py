@@ -5,11 +5,23 @@ driver, never here, so the same seeds give the same trials on every executor."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import importlib.util
 import multiprocessing
 import os
 from typing import Callable
 
 EXECUTORS = ("local", "ray")
+NEEDS = {"ray": ("ray", "Ray", "autorl-nav[ray]")}  # executor: (module, what, pip install argument)
+
+
+def check_executor(name: str) -> None:
+    """ValueError naming the option if the executor is unknown or its package is not installed (checked without
+    importing it: before a search creates anything)."""
+    if name not in EXECUTORS:
+        raise ValueError(f"--executor must be one of {EXECUTORS}, got {name!r}")
+    if name in NEEDS and importlib.util.find_spec(NEEDS[name][0]) is None:
+        module, what, extra = NEEDS[name]
+        raise ValueError(f"--executor {name} needs {what}: pip install '{extra}'")
 
 
 def _no_disk_cache() -> None:
@@ -55,9 +67,10 @@ class RayExecutor:
     """Jobs as Ray tasks (one CPU each by default) on the cluster at `address` ('local' starts one here)."""
 
     def __init__(self, address: str | None = None, cpus_per_job: float = 1.0):
+        check_executor("ray")
         try:
             import ray
-        except ImportError:
+        except ImportError:  # found but broken
             raise ValueError("--executor ray needs Ray: pip install 'autorl-nav[ray]'") from None
         self._ray = ray
         if not ray.is_initialized():
@@ -87,9 +100,6 @@ class RayExecutor:
 
 
 def make_executor(name: str, workers: int = 1, address: str | None = None):
-    """An executor by name; ValueError naming the option if unknown."""
-    if name == "local":
-        return LocalExecutor(workers)
-    if name == "ray":
-        return RayExecutor(address)
-    raise ValueError(f"--executor must be one of {EXECUTORS}, got {name!r}")
+    """An executor by name; ValueError naming the option if unknown or not installed."""
+    check_executor(name)
+    return LocalExecutor(workers) if name == "local" else RayExecutor(address)
