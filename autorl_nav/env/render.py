@@ -26,7 +26,7 @@ class Canvas:
                                                                  Image.Resampling.BOX)
 
     def px(self, xy: np.ndarray) -> np.ndarray:
-        """(..., 2) world points [m] -> pixel coordinates (x right, y down)."""
+        """(..., 2) map-local points [m] (the simulator's frame) -> pixel coordinates (x right, y down)."""
         g = (np.asarray(xy, np.float64) - self.origin) / self.res * self.scale
         return np.stack([g[..., 0], self.height_px - g[..., 1]], -1)
 

@@ -17,7 +17,7 @@ from autorl_nav.sim.prm import Roadmap, build_roadmap, roadmap_path
 class Guided(NamedTuple):
     """PF scenarios with PRM guidance, and which queries found a path."""
 
-    scenarios: Scenario  # (n, ...) with path (n, V, 2) world-frame vertices [m]
+    scenarios: Scenario  # (n, ...) with path (n, V, 2) map-local vertices [m] (the simulator's frame)
     planned: np.ndarray  # (n,) bool: False where the roadmap had no path (the path is then start -> start)
 
 
@@ -28,7 +28,7 @@ def roadmap_of(geo: MapGeometry, seed: int = 0) -> Roadmap:
 
 def guided_scenarios(geo: MapGeometry, rm: Roadmap, base: Scenario, max_vertices: int) -> Guided:
     """PF versions of scenarios base (n, ...): same start pose, guidance = roadmap path from start to base.goal."""
-    origin = np.asarray(geo.origin, np.float64)
+    origin = np.asarray(geo.origin, np.float64)  # padded grid corner: planner metres -> map-local
     poses, goals = np.asarray(base.pose, np.float64), np.asarray(base.goal, np.float64)
     paths = np.zeros((len(poses), max_vertices, 2), np.float32)
     counts = np.zeros(len(poses), np.int32)
