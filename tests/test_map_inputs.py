@@ -51,8 +51,8 @@ def test_too_small_room_is_a_clean_error_in_every_command(cmd, small_room, tmp_p
     args = [a.format(tmp=tmp_path) for a in cmd]
     assert main(args[:1] + ["--map", small_room] + args[1:]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("autorl-nav: error: ") and "Traceback" not in err
-    assert "small_room" in err and "5-20 m apart" in err, err
+    line = next(x for x in err.splitlines() if x.startswith("autorl-nav: error: "))  # warnings may come first
+    assert "small_room" in line and "5-20 m apart" in line and "Traceback" not in err, err
     assert not (tmp_path / "frame.png").exists()
 
 
@@ -66,7 +66,7 @@ def test_huge_resolution_is_a_clean_error(tmp_path, capsys):
 def test_too_small_error_comes_before_the_heavy_precomputation(monkeypatch):
     import autorl_nav.sim.grid as grid
 
-    monkeypatch.setattr(grid, "sector_distance_fields", lambda *a: pytest.fail("sector fields built"))
+    monkeypatch.setattr(grid, "_cached", lambda *a: pytest.fail("precomputed fields built or read"))
     with pytest.raises(MapError, match="empty_room_3x3.*no start-goal pair 5-20 m apart"):
         build_world(empty_room(3.0, 3.0))
 
