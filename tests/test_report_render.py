@@ -2,6 +2,7 @@
 outcomes of a multi-building report, one structure rendered to Markdown and HTML, compact results tables, and
 the run metadata."""
 
+import dataclasses
 import json
 import math
 import re
@@ -29,10 +30,12 @@ def _row(policy: str, building: str, episode: int, outcome: str) -> dict:
 
 
 def small_evaluation(root, outcomes: dict[str, dict[str, list[str]]], specs: dict[str, str] | None = None,
-                     git_revision: str | None = "0123abcd") -> ResultsDir:
+                     git_revision: str | None = "0123abcd", origin=(0.0, 0.0, 0.0)) -> ResultsDir:
     """A results directory of P2P 'buildings' cells: outcomes {building: {policy: [outcome per episode]}}, each
-    building an empty 12 x 12 m room, up to three straight sample trajectories per block."""
-    paths = {b: str(save_map(empty_room(12.0, 12.0), root / "maps" / f"{b}.yaml")) for b in outcomes}
+    building an empty 12 x 12 m room at origin (x, y, yaw), up to three straight sample trajectories per block,
+    stored as the simulator gives them (map-local)."""
+    room = dataclasses.replace(empty_room(12.0, 12.0), origin=origin)
+    paths = {b: str(save_map(room, root / "maps" / f"{b}.yaml")) for b in outcomes}
     cells = {b: Cell(p, "p2p", "buildings", 0, DEFAULT_BUCKET["p2p"]) for b, p in paths.items()}
     policies = list(dict.fromkeys(p for per in outcomes.values() for p in per))
     episodes = len(next(iter(next(iter(outcomes.values())).values())))
@@ -74,6 +77,18 @@ def test_the_trajectory_figure_takes_outcomes_from_its_own_building(tmp_path, mo
     figures.write_figures(results, results.rows())
     assert "willow" in drawn["title"]
     assert [e["success"] for e in drawn["episodes"]["apf"]] == [False, False, True]
+
+
+def test_the_trajectory_figure_draws_map_local_poses_in_map_coordinates(tmp_path, monkeypatch):
+    drawn = {}
+    monkeypatch.setattr(figures, "plot_trajectories", lambda occ, res, origin, episodes, out, title: drawn.update(
+        origin=origin, episodes=episodes))
+    results = small_evaluation(tmp_path, {"utm": {"apf": ["success"]}}, origin=(500000.0, 4000000.0, 0.0))
+    figures.write_figures(results, results.rows())
+    assert tuple(drawn["origin"]) == (500000.0, 4000000.0)  # the map drawn where its YAML puts it
+    e = drawn["episodes"]["apf"][0]
+    np.testing.assert_allclose(e["poses"][0, :2], [500002.0, 4000002.0])  # stored (2, 2) from the map's corner
+    np.testing.assert_allclose(e["goal"], [500008.0, 4000002.0])
 
 
 def test_the_trajectory_legend_counts_its_buildings_outcomes(tmp_path):

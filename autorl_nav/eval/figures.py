@@ -14,7 +14,7 @@ import numpy as np
 
 from autorl_nav.eval.cells import NOISE_LEVELS, Bucket, Cell
 from autorl_nav.eval.plots import COLORS, _save, plot_trajectories, plt
-from autorl_nav.eval.results import ResultsDir
+from autorl_nav.eval.results import UNHASHED_VERSION, ResultsDir
 from autorl_nav.eval.stats import wilson
 from autorl_nav.sim.maps import load_map
 
@@ -153,12 +153,15 @@ def sample_trajectories(results: ResultsDir, sel: list[dict], task: str, out: Pa
     label, cell = sel[0]["building"], cell_id(sel[0])
     mine = [r for r in sel if cell_id(r) == cell]  # episode numbers repeat in every building and cell
     occ = load_map(m["request"]["buildings"][label])
+    # stored in the simulator's map-local frame (format 1: already in map coordinates); drawn in map coordinates
+    shift = np.zeros(2) if m["format_version"] == UNHASHED_VERSION else np.asarray(occ.origin[:2])
     episodes = {}
     for policy in _policies(mine)[:2]:
         stored = np.load(results.trajectory_path(policy, cell))
         outcome = {r["episode"]: r["outcome"] for r in mine if r["policy"] == policy}
-        episodes[policy] = [{"poses": stored["poses"][i, : stored["lengths"][i] + 1], "path": stored[f"path_{i}"],
-                             "goal": stored[f"path_{i}"][-1], "success": outcome[i] == "success"}
+        poses = stored["poses"] + np.pad(shift, (0, stored["poses"].shape[-1] - 2))
+        episodes[policy] = [{"poses": poses[i, : stored["lengths"][i] + 1], "path": stored[f"path_{i}"] + shift,
+                             "goal": stored[f"path_{i}"][-1] + shift, "success": outcome[i] == "success"}
                             for i in range(len(stored["lengths"]))]
     guide = "guidance path" if task == "pf" else "roadmap shortest path"
     title = f"{TASK_NAME[task]} sample episodes in {label} (dotted: {guide})"
