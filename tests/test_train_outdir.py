@@ -112,6 +112,23 @@ def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start_without
     assert resumed.eval_steps.tolist() == [160, 320]
     assert _csv_steps(tmp_path / "cut" / "train.csv") == _csv_steps(finished[0] / "train.csv")  # each step once
     assert _csv_steps(tmp_path / "cut" / "eval.csv") == [(160, 0), (160, 1), (320, 0), (320, 1)]
+    assert _tb_purge_steps(tmp_path / "cut") == [1]  # TensorBoard hides the killed run's events at 80 steps
+
+
+def _tb_purge_steps(root):
+    """The steps of the session-start (purge) events in root/tb/agent_0's TensorBoard event files."""
+    from tensorboardX.proto.event_pb2 import Event, SessionLog
+
+    steps = []
+    for path in sorted((root / "tb" / "agent_0").glob("events.out.tfevents.*")):
+        data, i = path.read_bytes(), 0
+        while i < len(data):  # TFRecords: length (8 bytes), its crc (4), the record, its crc (4)
+            n = int.from_bytes(data[i:i + 8], "little")
+            event = Event.FromString(data[i + 12:i + 12 + n])
+            i += 16 + n
+            if event.HasField("session_log") and event.session_log.status == SessionLog.START:
+                steps.append(event.step)
+    return steps
 
 
 def test_a_resume_cuts_the_curves_back_to_the_checkpoint_and_removes_stale_temp_files(finished, tmp_path, room_world):
@@ -127,6 +144,12 @@ def test_a_resume_cuts_the_curves_back_to_the_checkpoint_and_removes_stale_temp_
     assert resumed.eval_steps.tolist() == [160, 320]
     assert {name: (run / name).read_text() for name in rows} == rows
     assert not any(path.exists() for path in stale)
+
+
+def test_a_file_is_refused_as_a_run_directory(tmp_path, room_world):
+    (tmp_path / "run").write_text("not a directory")
+    with pytest.raises(RunDirError, match="is a file"):
+        _run(tmp_path / "run", room_world, resume=True)
 
 
 def test_a_resume_of_a_new_or_empty_directory_starts_a_run(tmp_path, room_world):

@@ -95,6 +95,7 @@ class RunDir:
         self.k = int(np.shape(hp.actor_lr)[0])
         self._tb = None
         self._curves: dict[str, str | None] = {}  # name -> its text cut back to the start, written by begin()
+        self._start = 0  # env steps per agent the run starts from (prepare)
 
     # --- opening ----------------------------------------------------------------------------------
     def _made_here(self, config, hparams) -> bool:
@@ -107,19 +108,21 @@ class RunDir:
         config.json) is another config's, and one without a checkpoint starts over from step 0 with a RunDirWarning."""
         from autorl_nav.train.checkpoint import CheckpointError, read_meta
 
+        if self.root.exists() and not self.root.is_dir():
+            raise RunDirError(f"{self.root}: is a file, not a run directory")
         found = run_files(self.root)
         if not resume:
             if found:
                 raise RunDirError(f"{self.root}: already holds a run ({', '.join(found)}); continue it with --resume "
                                   f"(train(resume=True)), or choose a new --out directory")
             return False
-        steps, js = 0, self.root / "checkpoint.json"
+        js = self.root / "checkpoint.json"
         if js.exists():
             meta = read_meta(js)
             if not self._made_here(meta.get("config"), meta.get("hparams")):
                 raise CheckpointError(f"{js}: made with a different config or hparams than this run's "
                                       f"(see {self.root / 'config.json'}); start a new run directory instead")
-            steps = int(meta["steps"])
+            self._start = int(meta["steps"])
         elif (self.root / "config.json").exists():
             try:
                 doc = json.loads((self.root / "config.json").read_text())
@@ -128,7 +131,7 @@ class RunDir:
             if not isinstance(doc, dict) or not self._made_here(doc.get("train"), doc.get("hparams")):
                 raise RunDirError(f"{self.root / 'config.json'}: another config or hparams than this run's, and no "
                                   f"checkpoint.json to resume; start a new run directory instead")
-        self._curves = {name: kept_rows(self.root / name, columns, steps) for name, columns in CURVES.items()
+        self._curves = {name: kept_rows(self.root / name, columns, self._start) for name, columns in CURVES.items()
                         if (self.root / name).exists()}
         if found and not js.exists():
             warnings.warn(f"{self.root}: no checkpoint.json to resume from (the run stopped before its first "
@@ -163,11 +166,13 @@ class RunDir:
             w.writerows(rows)
 
     def writers(self):
-        """One TensorBoard SummaryWriter per agent under tb/agent_<i>."""
+        """One TensorBoard SummaryWriter per agent under tb/agent_<i>; a resumed run's hide the events an earlier one
+        logged after the step it starts from (TensorBoard's purge_step)."""
         if self._tb is None:
             from tensorboardX import SummaryWriter
 
-            self._tb = [SummaryWriter(str(self.root / "tb" / f"agent_{i}")) for i in range(self.k)]
+            purge = self._start + 1 if (self.root / "tb").exists() else None
+            self._tb = [SummaryWriter(str(self.root / "tb" / f"agent_{i}"), purge_step=purge) for i in range(self.k)]
         return self._tb
 
     def log_chunk(self, steps: int, stats, wall_s: float) -> None:
