@@ -42,17 +42,21 @@ def pair_paths(path: str | Path) -> tuple[Path, Path, Path]:
 
 
 def provenance() -> dict:
-    """Package versions (autorl_nav, jax, numpy, python) and the working directory's git revision (or None)."""
+    """Package versions (autorl_nav, jax, numpy, python) and the git revision of the package's own checkout (None
+    when it is installed outside one, whatever repository the working directory is in)."""
     from autorl_nav import __version__
 
     try:
         jax_version = metadata.version("jax")
     except metadata.PackageNotFoundError:
         jax_version = None
+    package = Path(__file__).resolve().parents[1]  # .../autorl_nav
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True)
-        revision = out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
+        out = subprocess.run(["git", "-C", str(package.parent), "rev-parse", "--show-toplevel", "HEAD"],
+                             capture_output=True, text=True, timeout=10, check=True)
+        top, revision = out.stdout.split()
+        revision = revision if Path(top).resolve() / "autorl_nav" == package else None  # a repository around it
+    except (OSError, subprocess.SubprocessError, ValueError):
         revision = None
     versions = {"autorl_nav": __version__, "jax": jax_version, "numpy": np.__version__,
                 "python": platform.python_version()}
