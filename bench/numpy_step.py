@@ -138,8 +138,8 @@ class NumpyP2P:
         return EnvState(
             pose=np.concatenate([start, heading[:, None]], -1), velocity=np.zeros((b, 2), F32),
             task=P2PState(goal=goal, remaining=remaining, reached_eval=remaining <= p.eval_goal_radius),
-            crowd=empty_crowd(b), frames=np.zeros((b, self.cfg.history, self.cfg.frame_dim), F32), t=np.zeros(b, np.int32),
-            collided=np.zeros(b, bool), done=np.zeros(b, bool))
+            crowd=empty_crowd(b), frames=np.zeros((b, self.cfg.history, self.cfg.frame_dim), F32),
+            t=np.zeros(b, np.int32), collided=np.zeros(b, bool), done=np.zeros(b, bool))
 
     def reset(self, rng: np.random.Generator, b: int) -> tuple[EnvState, np.ndarray]:
         """(state, obs (B, obs_dim)) of b new random episodes."""

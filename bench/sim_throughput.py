@@ -31,11 +31,12 @@ from smoke import SMOKE  # noqa: E402
 from tests.reference.lidar_ref import exact_scan  # noqa: E402
 
 MAP = "willow_garage"
-BATCH = 32 if SMOKE else 1024
+BATCH = 32 if SMOKE else 1024  # timed envs
+PARITY_BATCH = 1024  # envs of the NumPy step's parity check, whose 99 % needs many (one step of each)
 JAX_STEPS, JAX_REPEATS = (5, 2) if SMOKE else (100, 10)  # scan length per jit call [steps], timed calls
 NP_STEPS, NP_REPEATS, NP_WARMUP = (2, 2, 1) if SMOKE else (20, 5, 2)  # NumPy steps per timed block, timed blocks,
 # untimed steps first
-LIDAR_POSES = 10 if SMOKE else 500
+LIDAR_POSES = 100 if SMOKE else 500
 ITERS_SWEEP = (8, 16, 24, 32, 48, 64)  # lidar_iters values whose error stats are reported too
 AGREE_TOL_M, AGREE_FRAC = 1e-3, 0.99  # NumPy vs JAX lidar: this fraction of beams within this tolerance [m]
 
@@ -135,10 +136,10 @@ def check_numpy_parity(env: NavEnv, world, poses: np.ndarray, jax_ranges: np.nda
     if lidar_agree < AGREE_FRAC:
         raise SystemExit(f"NumPy lidar agrees with JAX on only {lidar_agree:.4f} of beams (need {AGREE_FRAC})")
     k_reset, k_act, k_step = jax.random.split(jax.random.key(1), 3)
-    state, _ = jax.vmap(env.reset, in_axes=(0, None, None))(jax.random.split(k_reset, BATCH), quiet, world)
-    act = random_actions(k_act, cfg, (BATCH,))
+    state, _ = jax.vmap(env.reset, in_axes=(0, None, None))(jax.random.split(k_reset, PARITY_BATCH), quiet, world)
+    act = random_actions(k_act, cfg, (PARITY_BATCH,))
     step = jax.jit(jax.vmap(env.autoreset_step, in_axes=(0, 0, 0, None, None)))
-    j_state, j_obs, j_rew, j_term, j_trunc, _ = step(jax.random.split(k_step, BATCH), state, act, quiet, world)
+    j_state, j_obs, j_rew, j_term, j_trunc, _ = step(jax.random.split(k_step, PARITY_BATCH), state, act, quiet, world)
     n_state, n_obs, n_rew, n_term, n_trunc = npenv.autoreset_step(
         np.random.default_rng(0), jax.tree.map(np.asarray, state), np.asarray(act))
     checks = {
