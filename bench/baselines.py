@@ -9,7 +9,7 @@ parameter search of APF and DWA (bench/tune_baselines.py) does not use.
 
 Run from the repository root: python bench/baselines.py [--episodes 100] [--only NAME ...]
 (writes bench/out/baselines.jsonl; with --only, replaces those baselines' lines and keeps the others;
---smoke: 4 short episodes, a small batch, bench/out/ left alone)
+--smoke: dwa and ddpg-hand-pf unless --only, 4 short episodes, a small batch, bench/out/ left alone)
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from autorl_nav.sim.maps import load_map  # noqa: E402
 from smoke import HELP, SMOKE  # noqa: E402
 
 MAP, STEPS, BATCH = "train_gdc3_wing", 20 if SMOKE else 500, 8 if SMOKE else 1024
+SMOKE_BASELINES = ("dwa", "ddpg-hand-pf")  # one P2P and one guided baseline, one classical and one learned
 
 
 def control_rate(cfg, policy) -> float:
@@ -62,6 +63,7 @@ def main() -> None:
     ap.add_argument("--smoke", action="store_true", help=HELP)
     args = ap.parse_args()
     args.episodes = 4 if args.smoke else args.episodes
+    args.only = args.only or (list(SMOKE_BASELINES) if args.smoke else None)
     out = Path(__file__).parent / "out" / "baselines.jsonl"
     kept = {}
     if args.only and out.exists():
