@@ -29,7 +29,7 @@ ROOM_CFG = WorldConfig(path_min_m=5.0, path_max_m=10.0, n_paths=16)
 SLOW = os.environ.get("AUTORL_NAV_SLOW") == "1"  # both tiers (.ci/run sets it)
 REQUIRE_SERVICES = os.environ.get("AUTORL_NAV_REQUIRE_SERVICES") == "1"  # CI: PostgreSQL and ROS must be tested
 # Minutes of a 2-worker run, both tiers (AUTORL_NAV_SLOW=1) / the default tier: the quick preset about 13 / 0, the
-# resume tests 11 / 6, the search tests 9 / 5, the learning test 5 / 0, the benchmarks' smoke runs 6.5 / 0, DDPG 4 / 4
+# resume tests 11 / 1, the search tests 9 / 5, the learning test 5 / 0, the benchmarks' smoke runs 6.5 / 0, DDPG 4 / 4
 SLOWEST_FIRST = ("test_search_quick.py", "test_search_resume.py", "test_search.py", "test_learning.py",
                  "test_bench_smoke.py", "test_ddpg.py")
 

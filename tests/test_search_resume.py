@@ -18,7 +18,8 @@ from tests import search_job
 from tests.search_runs import ROOT, search, trials
 
 
-@pytest.mark.parametrize("halving", [pytest.param(True, marks=pytest.mark.slow), False])  # halving: about 5 min
+@pytest.mark.slow  # about 4 min each, 5 with the halving reference's build
+@pytest.mark.parametrize("halving", [True, False])  # the halving reference is built first, beside the plain one
 def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_trial(request, tmp_path, halving):
     out, _ = request.getfixturevalue("halving_reference" if halving else "reference")
     cmd = [sys.executable, "-m", "tests.search_job", str(tmp_path)] + (["-", "--halving"] if halving else [])
@@ -49,6 +50,7 @@ def test_a_search_killed_mid_generation_resumes_without_losing_or_repeating_a_tr
     assert summary["wall_s"] > summary["wall_s_this_run"]  # the killed run's generation 0 is counted too
 
 
+@pytest.mark.slow  # about 2.5 min
 def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path):
     # --flaky: the phase-1 population holding trial 4 raises RuntimeError("worker lost"); phase 2's trial 1 comes
     # back failed, "diverged (NaN or inf in losses or parameters)"
@@ -61,6 +63,7 @@ def test_crashed_and_diverged_trials_are_failed_and_the_search_goes_on(tmp_path)
     assert summary["phase2"]["number"] == 0
 
 
+@pytest.mark.slow  # about 3 min: builds the halving reference
 def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(reference, halving_reference):
     full, _ = reference
     out, summary = halving_reference
@@ -83,6 +86,7 @@ def test_successive_halving_prunes_at_the_lower_rung_and_counts_the_steps(refere
     assert summary["env_steps_without_halving"] == 7 * 1200
 
 
+@pytest.mark.slow  # the halving reference
 def test_the_winners_are_judged_over_their_own_and_a_retrained_training_seed(halving_reference):
     """TINY_HALVING judges over 2 training seeds: each judged trial is trained once more with a fresh key, to the
     full budget, and its mean over both seeds' re-evaluations names the winner."""
