@@ -8,7 +8,8 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from autorl_nav.sim import grid
 from autorl_nav.sim.grid import WorldConfig, build_world, guidance_paths, map_geometry
 from autorl_nav.sim.maps import bundled_map_names, load_map
-from autorl_nav.sim.planner import PlanningError, _build_graph, _segment_cost
+from autorl_nav.sim.cell_graph import build_cell_graph
+from autorl_nav.sim.planner import PlanningError, segment_cost
 from autorl_nav.sim.prm import build_roadmap, roadmap_path, roadmap_path_pool
 from autorl_nav.sim.procedural import empty_room
 
@@ -19,7 +20,7 @@ def segments_free(region: np.ndarray, verts: np.ndarray, res: float) -> bool:
     """Whether every segment of a (V, 2) grid-metre polyline crosses only region cells (exact cell traversal)."""
     cost = np.where(region, 1.0, np.inf)
     v = np.asarray(verts, dtype=np.float64) / res
-    return all(np.isfinite(_segment_cost(cost, p, q)) for p, q in zip(v[:-1], v[1:]))
+    return all(np.isfinite(segment_cost(cost, p, q)) for p, q in zip(v[:-1], v[1:]))
 
 
 def clearance(region: np.ndarray) -> np.ndarray:
@@ -72,7 +73,7 @@ def test_bundled_roadmap_is_connected_and_paths_are_collision_free(buildings, na
 
 def test_paths_are_near_the_shortest_through_narrow_doors(buildings):
     geo, rm = buildings("radish_intel")  # many rooms behind doors only a few cells wide in the region
-    cells = _build_graph(geo.region, geo.clearance_m, geo.resolution, 0.0)
+    cells = build_cell_graph(geo.region, geo.clearance_m, geo.resolution, 0.0)
     pick = np.random.default_rng(11).integers(0, len(cells.cells), 60)
     shortest = dijkstra(cells.csr, indices=pick[:30])[np.arange(30), pick[30:]]  # 8-connected cell paths [m]
     xy = (cells.cells[:, ::-1] + 0.5) * geo.resolution

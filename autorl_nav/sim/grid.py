@@ -228,7 +228,7 @@ def pedestrian_routes(geo: MapGeometry, cfg: WorldConfig) -> tuple[np.ndarray, n
     return nodes + origin, routes + origin, counts
 
 
-CACHE_VERSION = 1  # bump when sectors.py or planner.py change what they compute
+CACHE_VERSION = 1  # bump when sectors.py, cell_graph.py or planner.py change what they compute
 
 
 def cache_dir() -> Path:

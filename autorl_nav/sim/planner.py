@@ -1,8 +1,8 @@
 """Grid planner for guidance paths (path following, pedestrians): 8-connected Dijkstra + verified RDP, NumPy/SciPy, before jit.
 
 Cells are (iy, ix), indexing region[iy, ix], row 0 at the bottom; vertices are grid metres ((ix + 0.5) res, (iy + 0.5) res).
-Diagonal moves need both side cells in the region. Travel through a cell costs 1 + clearance_weight * p per metre,
-p = max(0, 0.5 - clearance) / 0.5, an edge the mean over its two cells, so paths keep 0.5 m off walls where there is room.
+Dijkstra runs on cell_graph.py's 8-connected graph, whose clearance-penalised edge costs keep paths 0.5 m off walls
+where there is room. segment_cost, rdp_indices and shortcut_indices are shared with the PRM (prm.py).
 The cell path is simplified by Ramer-Douglas-Peucker, then vertices are skipped greedily where the straight segment
 costs no more than the cell path it replaces (removing the 8-connected zigzag, up to 8 % of length). Every segment is
 verified by an exact cell traversal (each cell whose interior it crosses is in the region), stricter than sampling it
@@ -12,79 +12,21 @@ every res / 2; start and goal are always kept.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-_WALL_M = 0.5  # clearance below which edges cost more [m]
+from autorl_nav.sim.cell_graph import CellGraph, PlanningError, build_cell_graph, check_grids, trace_nodes
+
 _POOL_SIMPLIFY_M = 0.1  # first simplification tolerance of pooled paths [m]
 _GOALS_PER_SOURCE = 8  # pool goals served by one Dijkstra source
 _SOURCES_PER_CALL = 16  # Dijkstra sources per scipy call, bounding (S, N) distance memory
 _MAX_ROUNDS = 6  # pool rounds of fresh sources (doubling in number) before giving up
 _MAX_FAILS_PER_PATH = 8  # pool goals that may fail (unreachable, too many vertices) per requested path
 _MAX_TOL_DOUBLINGS = 6  # re-simplifications with a doubled tolerance before a path is dropped
-_FORWARD = ((1, 0), (0, 1), (1, 1), (-1, 1))  # (dx, dy) neighbour offsets, one per undirected edge
 
 
-class PlanningError(RuntimeError):
-    """A path query failed; the message says which start/goal and why."""
-
-
-class _Graph(NamedTuple):
-    """The region as a sparse graph: node k is region cell (cells[k, 0], cells[k, 1])."""
-
-    csr: csr_matrix  # (N, N) float64 symmetric edge costs [m]
-    node: np.ndarray  # (H, W) int64 node index of each cell, -1 outside the region
-    cells: np.ndarray  # (N, 2) int64 (iy, ix) of each node
-    cell_cost: np.ndarray  # (H, W) float64 cost per metre travelled in each cell [1], inf outside the region
-
-
-def _check_grids(region: np.ndarray, clearance_m: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """Validated (H, W) bool region and (H, W) float64 clearance [m]."""
-    region = np.asarray(region, dtype=bool)
-    clearance = np.asarray(clearance_m, dtype=np.float64)
-    if region.ndim != 2 or region.shape != clearance.shape:
-        raise ValueError(f"region and clearance_m must be the same (H, W) shape, got {region.shape} and {clearance.shape}")
-    if not (math.isfinite(resolution) and resolution > 0):
-        raise ValueError(f"resolution must be a finite number > 0, got {resolution!r}")
-    if not np.isfinite(clearance[region]).all():
-        raise ValueError("clearance_m must be finite on every region cell")
-    if not region.any():
-        raise PlanningError("the region has no cell")
-    return region, clearance
-
-
-def _build_graph(region: np.ndarray, clearance: np.ndarray, res: float, clearance_weight: float) -> _Graph:
-    """8-connected graph over region cells with clearance-penalised edge costs [m], built vectorized."""
-    if not (math.isfinite(clearance_weight) and clearance_weight >= 0):
-        raise ValueError(f"clearance_weight must be a finite number >= 0, got {clearance_weight!r}")
-    h, w = region.shape
-    node = np.full((h, w), -1, dtype=np.int64)
-    cells = np.argwhere(region)
-    node[cells[:, 0], cells[:, 1]] = np.arange(len(cells))
-    cell_cost = 1.0 + clearance_weight * np.clip(_WALL_M - clearance, 0.0, _WALL_M) / _WALL_M
-    cell_cost[~region] = np.inf
-    src, dst, cost = [], [], []  # one direction of each undirected edge
-    for dx, dy in _FORWARD:
-        ok = np.zeros((h, w), dtype=bool)  # ok[iy, ix]: edge from (iy, ix) to (iy + dy, ix + dx) exists
-        ys, yd = slice(0, h - dy), slice(dy, h)
-        xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(1, w), slice(0, w - 1))
-        ok[ys, xs] = region[ys, xs] & region[yd, xd]
-        if dx and dy:  # both side cells (iy, ix + dx) and (iy + dy, ix) must be free
-            ok[ys, xs] &= region[ys, xd] & region[yd, xs]
-        iy, ix = np.nonzero(ok)
-        src.append(node[iy, ix])
-        dst.append(node[iy + dy, ix + dx])
-        cost.append(math.hypot(dx, dy) * res * 0.5 * (cell_cost[iy, ix] + cell_cost[iy + dy, ix + dx]))
-    a, b, c = np.concatenate(src), np.concatenate(dst), np.concatenate(cost)
-    n = len(cells)
-    csr = csr_matrix((np.concatenate([c, c]), (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(n, n))
-    return _Graph(csr, node, cells, cell_cost)
-
-
-def _node_of(graph: _Graph, cell: tuple[int, int], what: str) -> int:
+def _node_of(graph: CellGraph, cell: tuple[int, int], what: str) -> int:
     """Node index of an (iy, ix) cell, or PlanningError naming it when it is outside the region."""
     iy, ix = (int(v) for v in cell)
     h, w = graph.node.shape
@@ -96,15 +38,7 @@ def _node_of(graph: _Graph, cell: tuple[int, int], what: str) -> int:
     return k
 
 
-def _trace(pred: np.ndarray, start: int, goal: int) -> np.ndarray:
-    """(L,) node indices from start to goal along a Dijkstra predecessor row."""
-    nodes = [goal]
-    while nodes[-1] != start:
-        nodes.append(int(pred[nodes[-1]]))
-    return np.array(nodes[::-1], dtype=np.int64)
-
-
-def _segment_cost(cell_cost: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+def segment_cost(cell_cost: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
     """Cost [cells] of the straight segment p -> q ((x, y) [cells]) over every cell whose interior it crosses; inf if one is outside the region."""
     d = q - p
     ts = [np.array([0.0, 1.0])]
@@ -122,7 +56,7 @@ def _segment_cost(cell_cost: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
     return float(np.diff(t) @ cell_cost[iy, ix]) * float(np.hypot(*d))
 
 
-def _rdp(cell_cost: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
+def rdp_indices(cell_cost: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
     """(V,) indices kept by Ramer-Douglas-Peucker at tol [cells] on (L, 2) points [cells], each segment kept in the region."""
     keep = np.zeros(len(pts), dtype=bool)
     keep[[0, -1]] = True
@@ -136,7 +70,7 @@ def _rdp(cell_cost: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
         t = np.clip(inner @ seg / (seg @ seg), 0.0, 1.0)
         dev = np.linalg.norm(inner - np.outer(t, seg), axis=1)
         far = int(np.argmax(dev))
-        if dev[far] <= tol and math.isfinite(_segment_cost(cell_cost, p, q)):
+        if dev[far] <= tol and math.isfinite(segment_cost(cell_cost, p, q)):
             continue
         m = i + 1 + far if dev[far] > 0.0 else (i + j) // 2
         keep[m] = True
@@ -144,14 +78,14 @@ def _rdp(cell_cost: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def _shortcut(cell_cost: np.ndarray, pts: np.ndarray, cum: np.ndarray, kept: np.ndarray) -> np.ndarray:
-    """Subset of kept indices: greedily skip vertices while the straight segment costs no more than the cell path it replaces."""
+def shortcut_indices(cell_cost: np.ndarray, pts: np.ndarray, cum: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """(V',) subset of the (V,) kept indices into (L, 2) points [cells] with (L,) cumulative costs cum [cells]: greedily skip vertices while the straight segment costs no more than the cell path it replaces."""
     out, a = [kept[0]], 0
     while a < len(kept) - 1:
         b = a + 1
         while b + 1 < len(kept):
             i, j = kept[a], kept[b + 1]
-            if _segment_cost(cell_cost, pts[i], pts[j]) > cum[j] - cum[i] + 1e-9:
+            if segment_cost(cell_cost, pts[i], pts[j]) > cum[j] - cum[i] + 1e-9:
                 break
             b += 1
         out.append(kept[b])
@@ -159,12 +93,12 @@ def _shortcut(cell_cost: np.ndarray, pts: np.ndarray, cum: np.ndarray, kept: np.
     return np.array(out)
 
 
-def _vertices(graph: _Graph, nodes: np.ndarray, cum_m: np.ndarray, res: float, tol_m: float) -> np.ndarray:
+def _vertices(graph: CellGraph, nodes: np.ndarray, cum_m: np.ndarray, res: float, tol_m: float) -> np.ndarray:
     """(V, 2) float64 simplified vertices [m] of a node path with cumulative costs cum_m [m]: RDP, then cost-aware shortcuts."""
     cells = graph.cells[nodes]
     pts = np.stack([cells[:, 1], cells[:, 0]], axis=1) + 0.5  # (x, y) [cells]
-    kept = _rdp(graph.cell_cost, pts, tol_m / res)
-    return pts[_shortcut(graph.cell_cost, pts, cum_m / res, kept)] * res
+    kept = rdp_indices(graph.cell_cost, pts, tol_m / res)
+    return pts[shortcut_indices(graph.cell_cost, pts, cum_m / res, kept)] * res
 
 
 def plan_path(
@@ -181,21 +115,21 @@ def plan_path(
 
     start_cell and goal_cell are (iy, ix); raises PlanningError when either is outside the region or they are not connected.
     """
-    region, clearance = _check_grids(region, clearance_m, resolution)
-    graph = _build_graph(region, clearance, resolution, clearance_weight)
+    region, clearance = check_grids(region, clearance_m, resolution)
+    graph = build_cell_graph(region, clearance, resolution, clearance_weight)
     s, g = _node_of(graph, start_cell, "start"), _node_of(graph, goal_cell, "goal")
     dist, pred = dijkstra(graph.csr, directed=True, indices=s, return_predecessors=True)
     if not np.isfinite(dist[g]):
         raise PlanningError(f"goal cell {tuple(goal_cell)} is not reachable from start cell {tuple(start_cell)} within the region")
-    nodes = _trace(pred, s, g)
+    nodes = trace_nodes(pred, s, g)
     return _vertices(graph, nodes, dist[nodes], resolution, simplify_m)
 
 
-def _pooled(graph: _Graph, dist: np.ndarray, pred: np.ndarray, src: int, goal: int, res: float, max_vertices: int) -> np.ndarray | str:
+def pooled_path(graph: CellGraph, dist: np.ndarray, pred: np.ndarray, src: int, goal: int, res: float, max_vertices: int) -> np.ndarray | str:
     """(V, 2) vertices [m] from src to goal along one Dijkstra row, tolerance doubled from 0.1 m to fit max_vertices; or why not."""
     if not np.isfinite(dist[goal]):
         return "unreachable"
-    nodes = _trace(pred, src, goal)
+    nodes = trace_nodes(pred, src, goal)
     for k in range(_MAX_TOL_DOUBLINGS + 1):
         verts = _vertices(graph, nodes, dist[nodes], res, _POOL_SIMPLIFY_M * 2.0**k)
         if len(verts) <= max_vertices:
@@ -224,8 +158,8 @@ def path_pool(
     """
     if n_paths < 1 or max_vertices < 2 or not 0.0 <= min_m <= max_m:
         raise ValueError(f"need n_paths >= 1, max_vertices >= 2, 0 <= min_m <= max_m; got {n_paths}, {max_vertices}, {min_m}, {max_m}")
-    region, clearance = _check_grids(region, clearance_m, resolution)
-    graph = _build_graph(region, clearance, resolution, clearance_weight)
+    region, clearance = check_grids(region, clearance_m, resolution)
+    graph = build_cell_graph(region, clearance, resolution, clearance_weight)
     rng = np.random.default_rng(seed)
     xy = (graph.cells[:, ::-1] + 0.5) * resolution  # (N, 2) cell centres [m]
     paths: list[np.ndarray] = []
@@ -244,25 +178,25 @@ def path_pool(
             dist, pred = dijkstra(graph.csr, directed=True, indices=[j[0] for j in chunk], return_predecessors=True)
             for row, (src, goals) in enumerate(chunk):
                 for goal in goals:
-                    got = _pooled(graph, dist[row], pred[row], src, int(goal), resolution, max_vertices)
+                    got = pooled_path(graph, dist[row], pred[row], src, int(goal), resolution, max_vertices)
                     if isinstance(got, str):
                         misses[got] += 1
                         if misses["unreachable"] + misses[f"over {max_vertices} vertices"] > _MAX_FAILS_PER_PATH * n_paths:
-                            raise _pool_error(len(paths), n_paths, min_m, max_m, misses, "too many failed goals")
+                            raise pool_error(len(paths), n_paths, min_m, max_m, misses, "too many failed goals")
                         continue
                     paths.append(got)
                     if len(paths) == n_paths:
-                        return _padded(paths, max_vertices)
-    raise _pool_error(len(paths), n_paths, min_m, max_m, misses, f"{_MAX_ROUNDS} rounds of sources")
+                        return padded_paths(paths, max_vertices)
+    raise pool_error(len(paths), n_paths, min_m, max_m, misses, f"{_MAX_ROUNDS} rounds of sources")
 
 
-def _pool_error(got: int, n_paths: int, min_m: float, max_m: float, misses: dict[str, int], after: str) -> PlanningError:
+def pool_error(got: int, n_paths: int, min_m: float, max_m: float, misses: dict[str, int], after: str) -> PlanningError:
     """The PlanningError of a pool that could not be filled, with its miss counts."""
     why = ", ".join(f"{k}: {v}" for k, v in misses.items() if v)
     return PlanningError(f"filled only {got} of {n_paths} paths with Euclidean length in [{min_m}, {max_m}] m after {after} ({why})")
 
 
-def _padded(paths: list[np.ndarray], max_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+def padded_paths(paths: list[np.ndarray], max_vertices: int) -> tuple[np.ndarray, np.ndarray]:
     """(P, max_vertices, 2) float32 vertices padded with each path's last one, and (P,) int32 vertex counts."""
     out = np.empty((len(paths), max_vertices, 2), dtype=np.float32)
     for k, verts in enumerate(paths):

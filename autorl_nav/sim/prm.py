@@ -7,7 +7,7 @@ wide, which uniform sampling with straight edges rarely threads (measured: 4-62 
 at one node per 1.5 m^2 and k = 12, still up to 41 at four nodes per m^2 and k = 15, and up to 44 with bridge-test
 sampling (Hsu et al. 2003) for half the nodes). So a repair step, in the spirit of the paper's expansion of difficult
 regions and of "useful cycles" (Nieuwenhuisen and Overmars 2004), adds bridges: a multi-source grid Dijkstra
-(planner.py's 8-connected graph, plain lengths) gives every region cell its geodesically nearest node, and wherever
+(cell_graph.py's 8-connected graph, plain lengths) gives every region cell its geodesically nearest node, and wherever
 two nodes' cell territories touch but the roadmap joins the nodes only by a detour over BRIDGE_STRETCH times their
 cell path length through that border (or not at all), that cell path is simplified (planner's RDP and verified
 shortcuts) and added as a chain of nodes, shortest first. The roadmap then has one component per region component
@@ -16,7 +16,7 @@ and no long detours around narrow passages.
 Query (roadmap_path): start and goal join the visible ones of their k nearest nodes (and each other, when in line of
 sight); an end that sees none follows its cell's nearest-node field instead. Dijkstra runs on the roadmap with both
 ends added and the vertex list is shortcut greedily to the farthest vertex in line of sight. Every collision check is
-the exact cell traversal of planner._segment_cost on the region, which is already inflated by the robot radius, so
+the exact cell traversal of planner.segment_cost on the region, which is already inflated by the robot radius, so
 every segment keeps the robot's disc off obstacles. Points are grid metres ((ix + 0.5) res, (iy + 0.5) res at cell
 centres), as in planner.py.
 """
@@ -31,8 +31,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from autorl_nav.sim.planner import (PlanningError, _Graph, _build_graph, _check_grids, _padded, _pool_error, _rdp,
-                                    _segment_cost, _shortcut, _trace)
+from autorl_nav.sim.cell_graph import CellGraph, PlanningError, build_cell_graph, check_grids, trace_nodes
+from autorl_nav.sim.planner import padded_paths, pool_error, rdp_indices, segment_cost, shortcut_indices
 
 PRM_VERSION = 1  # bump when this module changes what it computes (part of grid.guidance_paths' cache key)
 # Defaults measured on the 5 bundled buildings (robot radius 0.15 m, seeds 0-2, one core): 128-596 uniform nodes plus
@@ -54,7 +54,7 @@ class Roadmap(NamedTuple):
     nodes: np.ndarray  # (N, 2) float64 node positions, grid metres
     graph: csr_matrix  # (N, N) float64 symmetric edge lengths [m]
     tree: cKDTree  # over nodes, for the query's nearest-node search
-    cell_cost: np.ndarray  # (H, W) float64: 1 on region cells, inf elsewhere (planner._segment_cost's input)
+    cell_cost: np.ndarray  # (H, W) float64: 1 on region cells, inf elsewhere (planner.segment_cost's input)
     resolution: float  # [m / cell]
     k: int  # neighbours tried per node and per query end
     cell_index: np.ndarray  # (H, W) int64 index c of each region cell, -1 elsewhere
@@ -91,7 +91,7 @@ def cells_of(xy: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _visible(rm: Roadmap, p: np.ndarray, q: np.ndarray) -> bool:
     """Whether the straight segment p -> q (grid metres) stays inside region cells (exact cell traversal)."""
-    return math.isfinite(_segment_cost(rm.cell_cost, p / rm.resolution, q / rm.resolution))
+    return math.isfinite(segment_cost(rm.cell_cost, p / rm.resolution, q / rm.resolution))
 
 
 def _sample_nodes(cells: np.ndarray, resolution: float, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -127,9 +127,9 @@ def _symmetric(edges: list[tuple[np.ndarray, np.ndarray, np.ndarray]], n: int) -
 
 
 def _nearest_node_field(region: np.ndarray, clearance: np.ndarray, res: float,
-                        nodes: np.ndarray) -> tuple[_Graph, np.ndarray, np.ndarray, np.ndarray]:
+                        nodes: np.ndarray) -> tuple[CellGraph, np.ndarray, np.ndarray, np.ndarray]:
     """Grid graph and, per region cell, (C,) predecessor toward, owner and distance [cells] of its geodesically nearest (N, 2) node."""
-    grid = _build_graph(region, clearance, res, 0.0)  # edge costs are plain lengths [m]
+    grid = build_cell_graph(region, clearance, res, 0.0)  # edge costs are plain lengths [m]
     src = grid.node[cells_of(nodes, res)]
     uniq, first = np.unique(src, return_index=True)
     dist, pred, source = dijkstra(grid.csr, directed=True, indices=uniq, min_only=True, return_predecessors=True)
@@ -144,14 +144,14 @@ def _chain(rm: Roadmap, cell_path: np.ndarray) -> np.ndarray:
     xy = (rm.cells[cell_path][:, ::-1] + 0.5) * rm.resolution  # cell centres [m]
     pts = xy / rm.resolution  # [cells], rounded as _visible rounds them
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    kept = _rdp(rm.cell_cost, pts, _SIMPLIFY_CELLS)
-    return xy[_shortcut(rm.cell_cost, pts, cum, kept)]
+    kept = rdp_indices(rm.cell_cost, pts, _SIMPLIFY_CELLS)
+    return xy[shortcut_indices(rm.cell_cost, pts, cum, kept)]
 
 
 def _to_owner(rm: Roadmap, c: int) -> np.ndarray:
     """(L,) region cells from cell c to the cell of its nearest roadmap node, along the nearest-node field."""
     src = int(rm.cell_index[cells_of(rm.nodes[rm.owner[c]], rm.resolution)])
-    return _trace(rm.toward, src, c)[::-1]
+    return trace_nodes(rm.toward, src, c)[::-1]
 
 
 def _crossings(rm: Roadmap, grid_csr: csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -206,7 +206,7 @@ def build_roadmap(region: np.ndarray, clearance_m: np.ndarray, resolution: float
     like the grid planner's; the region must already be inflated by the robot radius. Deterministic for a seed.
     Raises ValueError naming a bad argument, PlanningError for an empty region.
     """
-    region, clearance = _check_grids(region, clearance_m, resolution)
+    region, clearance = check_grids(region, clearance_m, resolution)
     k = _check_int("k", k, 1)
     seed = _check_int("seed", seed, 0)
     n = default_node_count(region, resolution) if n_nodes is None else _check_int("n_nodes", n_nodes, 1)
@@ -299,7 +299,7 @@ def roadmap_path(rm: Roadmap, start_xy: object, goal_xy: object, max_vertices: i
     dist, pred = dijkstra(_augmented(rm, (si, sd), (gi, gd)), directed=True, indices=n, return_predecessors=True)
     if not math.isfinite(dist[n + 1]):
         raise PlanningError(f"no route on the roadmap between start and goal: they join different roadmap components ({where})")
-    inner = rm.nodes[_trace(pred, n, n + 1)[1:-1]]
+    inner = rm.nodes[trace_nodes(pred, n, n + 1)[1:-1]]
     head = s[None] if s_line is None else s_line[:-1]
     tail = g[None] if g_line is None else g_line[::-1][1:]
     verts = shortcut(rm, np.concatenate([head, inner, tail]))
@@ -335,7 +335,7 @@ def roadmap_path_pool(region: np.ndarray, clearance_m: np.ndarray, resolution: f
     misses = {"no goal cell at that distance": 0, "no roadmap path": 0, "left the region in float32": 0}
     while len(paths) < n_paths:
         if sum(misses.values()) > _MAX_FAILS_PER_PATH * n_paths:
-            raise _pool_error(len(paths), n_paths, min_m, max_m, misses, "too many failed pairs")
+            raise pool_error(len(paths), n_paths, min_m, max_m, misses, "too many failed pairs")
         pair = _pair(rng, xy, min_m, max_m)
         if pair is None:
             misses["no goal cell at that distance"] += 1
@@ -349,4 +349,4 @@ def roadmap_path_pool(region: np.ndarray, clearance_m: np.ndarray, resolution: f
             paths.append(verts)
         else:
             misses["left the region in float32"] += 1
-    return _padded(paths, max_vertices)
+    return padded_paths(paths, max_vertices)

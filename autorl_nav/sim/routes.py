@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from autorl_nav.sim.planner import PlanningError, _build_graph, _check_grids, _pooled
+from autorl_nav.sim.cell_graph import PlanningError, build_cell_graph, check_grids
+from autorl_nav.sim.planner import pooled_path
 
 _NODE_CLEARANCE_M = (1.2, 0.6)  # nodes sit this far from walls, where there is such room (else the next value) [m]
 _CANDIDATES = 20_000  # region cells subsampled for the farthest-point choice of nodes
@@ -27,8 +28,8 @@ def route_map(region: np.ndarray, clearance_m: np.ndarray, resolution: float, n_
     """
     if n_nodes < 2 or max_vertices < 2:
         raise ValueError(f"need n_nodes >= 2 and max_vertices >= 2, got {n_nodes} and {max_vertices}")
-    region, clearance = _check_grids(region, clearance_m, resolution)
-    graph = _build_graph(region, clearance, resolution, 1.0)
+    region, clearance = check_grids(region, clearance_m, resolution)
+    graph = build_cell_graph(region, clearance, resolution, 1.0)
     rng = np.random.default_rng(seed)
     room = clearance[graph.cells[:, 0], graph.cells[:, 1]]
     pool = np.arange(len(graph.cells))
@@ -51,7 +52,7 @@ def route_map(region: np.ndarray, clearance_m: np.ndarray, resolution: float, n_
             for j in range(n_nodes):
                 if i == j:
                     continue
-                got = _pooled(graph, dist[row], pred[row], int(nodes[i]), int(nodes[j]), resolution, max_vertices)
+                got = pooled_path(graph, dist[row], pred[row], int(nodes[i]), int(nodes[j]), resolution, max_vertices)
                 if isinstance(got, str):
                     continue
                 routes[i, j, : len(got)] = got
