@@ -182,25 +182,12 @@ def _cmd_policies(args: argparse.Namespace) -> int:
 
 
 def _cmd_bc(args: argparse.Namespace) -> int:
-    """Clone APF on a building: collect teacher transitions, fit the P2P actor, save it and its report."""
-    import dataclasses
-
-    from autorl_nav.env.config import make_config, make_params
-    from autorl_nav.env.world_cache import get_world
-    from autorl_nav.policies.apf import apf_policy
-    from autorl_nav.policies.bc import build_bc
-    from autorl_nav.policies.networks import obs_scale
-    from autorl_nav.policies.saved import save_policy
+    """Clone APF on a building into the P2P actor's network (policies/bc.py) and print its file and report."""
+    from autorl_nav.policies.bc import clone_apf
     from autorl_nav.train.config import make_train_config
 
-    world = get_world(args.map)
-    cfg = make_config("p2p")
-    widths = make_train_config("p2p").actor_widths
-    layers, report = build_bc(cfg, widths, apf_policy(cfg), make_params("p2p"), world, args.transitions, args.test,
-                              args.seed, args.epochs)
-    meta = {"policy": "bc", "teacher": "apf", "map": args.map, "seed": args.seed, **report._asdict()}
-    path = save_policy(args.out, layers, obs_scale(cfg), [cfg.v_min, -cfg.w_max], [cfg.v_max, cfg.w_max],
-                       dataclasses.asdict(cfg), meta=meta)
+    widths = make_train_config("p2p").actor_widths  # the paper's P2P actor; policies/ does not import train/
+    path, report = clone_apf(args.map, args.out, args.transitions, args.test, args.seed, args.epochs, widths=widths)
     print(json.dumps({"policy": str(path), **report._asdict()}))
     return 0
 

@@ -9,6 +9,8 @@ error of the normalized action.
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -17,10 +19,13 @@ import numpy as np
 import optax
 from tqdm import tqdm
 
-from autorl_nav.env.config import EnvConfig, EnvParams, eval_params
+from autorl_nav.env.config import EnvConfig, EnvParams, eval_params, make_config, make_params
 from autorl_nav.env.env import NavEnv
+from autorl_nav.env.world_cache import get_world
+from autorl_nav.policies.apf import apf_policy
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.networks import actor_apply, init_actor, obs_scale
+from autorl_nav.policies.saved import save_policy
 from autorl_nav.sim.grid import World
 
 ACCURACY_TOL = 0.1  # a normalized action component counts as right within this of the teacher's
@@ -152,3 +157,15 @@ def build_bc(cfg: EnvConfig, widths: tuple[int, ...], teacher: Policy, params: E
     mse, accuracy = imitation_error(cfg, layers, test)
     return layers, BCReport(train=n_train, test=n_test, test_mse=mse, test_accuracy=accuracy, episodes=episodes,
                             teacher_success=success)
+
+
+def clone_apf(map_: str, out: str | Path, transitions: int = 100_000, test: int = 10_000, seed: int = 0,
+              epochs: int = 300, *, widths: tuple[int, ...]) -> tuple[Path, BCReport]:
+    """(out.npz path, report): APF cloned on map_ into an obs_dim -> widths -> 2 actor (v [m/s], omega [rad/s])."""
+    world = get_world(map_)
+    cfg = make_config("p2p")
+    layers, report = build_bc(cfg, widths, apf_policy(cfg), make_params("p2p"), world, transitions, test, seed, epochs)
+    meta = {"policy": "bc", "teacher": "apf", "map": map_, "seed": seed, **report._asdict()}
+    path = save_policy(out, layers, obs_scale(cfg), [cfg.v_min, -cfg.w_max], [cfg.v_max, cfg.w_max],
+                       dataclasses.asdict(cfg), meta=meta)
+    return path, report
