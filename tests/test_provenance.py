@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import autorl_nav
-from autorl_nav.policies.saved import provenance
+from autorl_nav.files import provenance
 
 PACKAGE = Path(autorl_nav.__file__).resolve().parent
 
@@ -36,7 +36,7 @@ def test_the_revision_is_not_the_working_directorys_repository(tmp_path, monkeyp
 def test_a_copy_inside_another_repository_has_no_revision(tmp_path):
     _git_repo(tmp_path)
     shutil.copytree(PACKAGE, tmp_path / "site" / "autorl_nav", ignore=shutil.ignore_patterns("__pycache__", "maps"))
-    code = "from autorl_nav.policies.saved import provenance; print(provenance()['git_revision'])"
+    code = "from autorl_nav.files import provenance; print(provenance()['git_revision'])"
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env={"PYTHONPATH": str(tmp_path / "site"), "PATH": os.environ["PATH"]},
                          capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "None"

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from autorl_nav.policies.saved import NumpyActor, load_policy, replace_file
+from autorl_nav.files import replace_file
+from autorl_nav.policies.saved import NumpyActor, load_policy
 
 OPSET = 17
 

@@ -15,10 +15,11 @@ from pathlib import Path
 import yaml
 
 from autorl_nav.env.config import EnvConfig
+from autorl_nav.files import pair_paths
 from autorl_nav.policies.apf import APF_DEFAULTS
 from autorl_nav.policies.dwa import DWA_DEFAULTS
 from autorl_nav.policies.registry import REGISTRY
-from autorl_nav.policies.saved import BUNDLED_FILES, PolicyFileError, pair_paths, policy_file
+from autorl_nav.policies.saved import BUNDLED_FILES, PolicyFileError, policy_file
 from autorl_nav.sim.maps import MapError, OccupancyMap, bundled_map_names
 
 CODE_PARAMS = {"apf": APF_DEFAULTS, "prm-apf": APF_DEFAULTS, "dwa": DWA_DEFAULTS, "prm-dwa": DWA_DEFAULTS}

@@ -22,7 +22,7 @@ import numpy as np
 
 from autorl_nav import __version__
 from autorl_nav.eval.result_rows import COLUMNS, ResultsError, check_block_rows, parse_rows, table_text
-from autorl_nav.policies.saved import provenance
+from autorl_nav.files import provenance
 
 FORMAT, FORMAT_VERSION = "autorl-nav-evaluation", 2
 UNHASHED_VERSION = 1  # blocks without content hashes: still reported, never resumed

@@ -14,12 +14,13 @@ from typing import Callable
 import jax.numpy as jnp
 
 from autorl_nav.env.config import EnvConfig, make_config
+from autorl_nav.files import pair_paths
 from autorl_nav.policies.apf import apf_policy
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.dwa import dwa_policy
 from autorl_nav.policies.guided import prm_rl
 from autorl_nav.policies.networks import actor_apply, to_env_action
-from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, PolicyFileError, load_policy, pair_paths, policy_file
+from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, PolicyFileError, load_policy, policy_file
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from pathlib import Path
 import optuna
 from optuna.trial import TrialState
 
-from autorl_nav.policies.saved import replace_file
+from autorl_nav.files import replace_file
 
 COLUMNS = ("phase", "number", "generation", "state", "value", "objective", "objective_se", "success", "collision",
            "shaped_return", "reeval_objective", "reeval_objective_se", "reeval_shaped_return", "reeval_seeds",

@@ -3,7 +3,7 @@
 Never pickle: leaves are stored as plain numeric arrays keyed by `jax.tree_util.keystr` of their path, typed PRNG
 keys as their key data plus the impl name. Loading needs a template pytree (real arrays, or `jax.eval_shape` /
 `jax.ShapeDtypeStruct` leaves) that gives the structure; every shape and dtype is checked against it.
-The atomic file-pair writing is shared with the saved-policy format (autorl_nav.policies.saved).
+The atomic file-pair writing (autorl_nav.files) is shared with the saved-policy format (autorl_nav.policies.saved).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from autorl_nav.policies.saved import pair_paths, read_doc, read_pair, write_pair
+from autorl_nav.files import pair_paths, read_doc, read_pair, write_pair
 
 FORMAT = "autorl-nav-checkpoint"
 VERSION = 1

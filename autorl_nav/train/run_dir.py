@@ -13,8 +13,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from autorl_nav.files import replace_file
 from autorl_nav.policies.networks import obs_scale
-from autorl_nav.policies.saved import replace_file
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.evaluate import EvalStats
 
