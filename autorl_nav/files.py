@@ -77,7 +77,7 @@ def replace_file(path: str | Path, data: bytes) -> None:
         raise
 
 
-def _sha256(path: Path) -> str | None:
+def file_sha256(path: Path) -> str | None:
     """Hex sha256 of a file's bytes (streamed), or None if it cannot be read."""
     try:
         with open(path, "rb") as f:
@@ -94,7 +94,7 @@ def _recover(npz: Path, js: Path, prev: Path) -> None:
         sha = json.loads(js.read_text()).get("sha256")
     except (OSError, ValueError, AttributeError):
         sha = None
-    if sha is not None and _sha256(prev) == sha:
+    if sha is not None and file_sha256(prev) == sha:
         os.replace(prev, npz)
     else:
         prev.unlink(missing_ok=True)
@@ -116,7 +116,7 @@ def write_pair(path: str | Path, arrays: dict[str, np.ndarray], doc: dict) -> Pa
     _recover(npz, js, prev)
     tmps = [_write_temp(npz.parent, npz.name, lambda f: np.savez(f, **arrays))]
     try:
-        text = _json_text(js, {**doc, "sha256": _sha256(tmps[0]), **provenance()})
+        text = _json_text(js, {**doc, "sha256": file_sha256(tmps[0]), **provenance()})
         tmps.append(_write_temp(npz.parent, js.name, lambda f: f.write(text.encode())))
         if npz.exists() and js.exists():  # keep the npz the current json names until the new json is in place
             try:
@@ -155,8 +155,8 @@ def read_pair(path: str | Path, error: type[ValueError], fields: tuple[str, ...]
     npz, js, prev = pair_paths(path)
     doc = read_doc(path, error, fields)
     source = npz
-    if _sha256(npz) != doc["sha256"]:
-        if prev.exists() and _sha256(prev) == doc["sha256"]:  # a save was interrupted between its renames
+    if file_sha256(npz) != doc["sha256"]:
+        if prev.exists() and file_sha256(prev) == doc["sha256"]:  # a save was interrupted between its renames
             source = prev
         elif not npz.exists():
             raise error(f"{npz}: file not found")

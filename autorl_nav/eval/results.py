@@ -13,7 +13,6 @@ is reused only for the same policy file and map (same content hashes); a block o
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 
 from autorl_nav import __version__
 from autorl_nav.eval.result_rows import COLUMNS, ResultsError, check_block_rows, parse_rows, table_text
-from autorl_nav.files import provenance
+from autorl_nav.files import file_sha256, provenance
 
 FORMAT, FORMAT_VERSION = "autorl-nav-evaluation", 2
 UNHASHED_VERSION = 1  # blocks without content hashes: still reported, never resumed
@@ -38,14 +37,6 @@ def _replace(path: Path, write) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     write(tmp)
     os.replace(tmp, path)
-
-
-def _sha256(path: Path) -> str | None:
-    """Hex sha256 of a file's bytes, or None if it cannot be read."""
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        return None
 
 
 def write_table(path: Path, rows: list[dict], columns: tuple[str, ...] | list[str]) -> None:
@@ -195,8 +186,8 @@ class ResultsDir:
         """Whether a finished block of this many episodes is stored, its files as written (a damaged one is not)."""
         rec = self._record(self.record_path(policy, cell_id))
         return (rec is not None and rec.get("episodes") == episodes
-                and _sha256(self.block_path(policy, cell_id)) == rec.get("csv_sha256")
-                and _sha256(self.trajectory_path(policy, cell_id)) == rec.get("trajectories_sha256"))
+                and file_sha256(self.block_path(policy, cell_id)) == rec.get("csv_sha256")
+                and file_sha256(self.trajectory_path(policy, cell_id)) == rec.get("trajectories_sha256"))
 
     def write_block(self, policy: str, cell_id: str, rows: list[dict], poses: np.ndarray, lengths: np.ndarray,
                     paths: list[np.ndarray], hashes: dict | None = None) -> None:
@@ -213,7 +204,7 @@ class ResultsDir:
         write_table(self.block_path(policy, cell_id), rows, COLUMNS)
         rec = {"policy": policy, "cell": cell_id, "building": rows[0]["building"] if rows else None,
                "episodes": len(rows), "policy_sha256": None, "map_sha256": None, **(hashes or {}),
-               "csv_sha256": _sha256(self.block_path(policy, cell_id)), "trajectories_sha256": _sha256(path)}
+               "csv_sha256": file_sha256(self.block_path(policy, cell_id)), "trajectories_sha256": file_sha256(path)}
         _replace(self.record_path(policy, cell_id), lambda tmp: tmp.write_text(json.dumps(rec, indent=1)))
 
     def _block_rows(self, m: dict, policy: str, cell_id: str) -> list[dict]:
@@ -230,7 +221,7 @@ class ResultsDir:
         check_block_rows(path, rows, policy, cell_id, m["request"]["episodes"])
         if hashed:
             for file, key in ((path, "csv_sha256"), (self.trajectory_path(policy, cell_id), "trajectories_sha256")):
-                if _sha256(file) != rec.get(key):
+                if file_sha256(file) != rec.get(key):
                     raise ResultsError(f"{file}: changed since it was written (its sha256 does not match "
                                        f"{rec_path.name}): a damaged or edited file; {fix}")
             for kind, field, _ in HASHED:
