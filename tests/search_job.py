@@ -124,8 +124,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         search = Search(s, progress=False)
         if args.phase1_only:
-            search.executor = executor
-            search.run_phase(1, None)
+            search.run_phase(1, None, executor)
         else:
             search.run(executor)
     finally:

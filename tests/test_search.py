@@ -25,6 +25,7 @@ import pytest
 from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
 from autorl_nav.search.autorl import JUDGING, Search
 from autorl_nav.search.executors import LocalExecutor
+from autorl_nav.search.judging import name_winner
 from autorl_nav.search.presets import get_preset, trial_setup
 from autorl_nav.search.spaces import SearchSpaceError, distributions, search_spaces, seeded_point
 from autorl_nav.search.storage import StorageError, open_study
@@ -159,12 +160,12 @@ def test_a_winner_is_judged_over_fresh_training_seeds_so_a_lucky_seed_does_not_w
         folder.mkdir()
         preset = dataclasses.replace(search_job.TINY, reeval_top=2, reeval_seeds=seeds)
         search = Search(search_job.settings(str(folder), "room.yaml", preset=preset), progress=False)
-        search.executor = CannedExecutor(folder, canned)
+        executor = CannedExecutor(folder, canned)
         study = three_told_trials(search, folder, canned)
-        winners[seeds] = search.name_winner(study, 1, None)
-        assert sorted(search.executor.trained) == [(n, r) for n in range(3) for r in range(1, seeds)]
-        search.name_winner(study, 1, None)
-        assert len(search.executor.trained) == 3 * (seeds - 1)
+        winners[seeds] = name_winner(search, study, 1, None, executor)
+        assert sorted(executor.trained) == [(n, r) for n in range(3) for r in range(1, seeds)]
+        name_winner(search, study, 1, None, executor)
+        assert len(executor.trained) == 3 * (seeds - 1)
     assert winners[1]["number"] == 1 and winners[1]["reeval"]["objective"] == pytest.approx(0.9)
     assert winners[3]["number"] == 2 and winners[3]["reeval_seeds"] == 3
     judged = winners[3]["reeval"]
@@ -191,15 +192,15 @@ def test_a_judging_killed_midway_keeps_the_seeds_it_trained(tmp_path):
     preset = dataclasses.replace(search_job.TINY, reeval_top=3, reeval_seeds=3, population=3)
     search = Search(search_job.settings(str(tmp_path), "room.yaml", preset=preset), progress=False)
     study = three_told_trials(search, tmp_path, canned)
-    search.executor = KilledExecutor(tmp_path, canned)
+    killed = KilledExecutor(tmp_path, canned)
     with pytest.raises(KeyboardInterrupt):
-        search.name_winner(study, 1, None)
-    first = search.executor.trained
+        name_winner(search, study, 1, None, killed)
+    first = killed.trained
     assert len(first) == 3 and set(study.user_attrs["reeval_runs"]) == {f"{n}/{r}" for n, r in first} | {
         f"{n}/0" for n in range(3)}
-    search.executor = CannedExecutor(tmp_path, canned)
-    winner = search.name_winner(study, 1, None)
-    assert sorted(first + search.executor.trained) == [(n, r) for n in range(3) for r in (1, 2)]
+    executor = CannedExecutor(tmp_path, canned)
+    winner = name_winner(search, study, 1, None, executor)
+    assert sorted(first + executor.trained) == [(n, r) for n in range(3) for r in (1, 2)]
     assert winner["number"] == 2 and winner["reeval"]["objective"] == pytest.approx(0.4)
 
 

@@ -1,6 +1,7 @@
 """AutoRL (the paper's Algorithms 1 and 2): phase 1 shapes the reward for the true objective, phase 2 the
 network widths for the shaped return. A thin layer over Optuna ask/tell: ask one CMA-ES generation, train it
-as a few vmapped populations (one per static shape), tell all, export the best policy, repeat."""
+as a few vmapped populations (one per static shape), tell all, export the best policy, repeat. How a generation
+is trained in rungs is search/halving.py; how a phase's winner is named, search/judging.py."""
 
 from __future__ import annotations
 
@@ -12,7 +13,6 @@ import warnings
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
 import optuna
 from optuna.trial import TrialState
 from tqdm import tqdm
@@ -24,13 +24,12 @@ from autorl_nav.search.spaces import (WIDTH_FIELDS, distributions, search_spaces
                                       width_values)
 from autorl_nav.search.storage import (check_storage_url, check_writable, default_url, masked, open_storage,
                                        open_study, stores_study)
-from autorl_nav.search.judging import judged, members_tag, missing_seeds, run_key, split_evenly
-from autorl_nav.search.trials import (PopulationJob, ReevalJob, drop_checkpoint, failed_outcomes, run_population,
-                                      run_reeval, steps_done)
+from autorl_nav.search.halving import FINISHED, plan, replan, run_generation, steps_trained
+from autorl_nav.search.judging import name_winner, steps_judging
+from autorl_nav.search.trials import PopulationJob, drop_checkpoint, failed_outcomes, run_population, steps_done
 from autorl_nav.train.config import UPDATE_BACKENDS, TrainConfig, stack_hparams
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
-FINISHED = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
 
 
 @dataclass(frozen=True)
@@ -85,12 +84,6 @@ SIGMA0 = {1: 0.05, 2: None}
 JUDGING = ("reeval_top", "reeval_episodes", "reeval_seeds")  # preset fields that only decide how a winner is named
 
 
-def _score(settings: SearchSettings, phase: int, outcome: dict) -> float:
-    """The value a phase maximizes: the true objective in phase 1, the shaped return (or objective) in phase 2."""
-    use_return = phase == 2 and settings.phase2_objective == "return"
-    return float(outcome["shaped_return" if use_return else "objective"])
-
-
 def _sampler(settings: SearchSettings, phase: int, generation: int, study: optuna.Study) -> optuna.samplers.BaseSampler:
     """CMA-ES with margin (integers and widths); the first generation random (after the seeded trial); its
     initial mean the best trial of that first generation and its initial step SIGMA0[phase] of each range.
@@ -110,10 +103,10 @@ def _sampler(settings: SearchSettings, phase: int, generation: int, study: optun
 
 
 class Search:
-    """The driver: runs both phases against one storage with one executor."""
+    """The driver: runs both phases against one storage, their jobs on the executor given to run."""
 
     def __init__(self, settings: SearchSettings, progress: bool = True):
-        self.s, self.progress, self.executor = settings, progress, None
+        self.s, self.progress = settings, progress
         self.out = Path(settings.out_dir).resolve()  # trials remember absolute run directories
         self.spaces = search_spaces(settings.task, settings.ranges, settings.widths)
         check_before_start(settings)
@@ -135,7 +128,7 @@ class Search:
             study.set_user_attr("wall_s", round(study.user_attrs.get("wall_s", 0.0) + now - self.mark, 1))
             self.mark = now
 
-    # --- identity and trial setups --------------------------------------------------------------
+    # --- identity, trial setups and scores ------------------------------------------------------
     def identity(self, phase: int, reward: dict | None) -> dict:
         """What a study's trials were made from; a resumed study must match it exactly. How its winner is judged
         (JUDGING) is left out: a finished phase can be judged again with more seeds or episodes."""
@@ -152,7 +145,13 @@ class Search:
         reward_values, widths = (params, base) if phase == 1 else (reward, params)
         return trial_setup(self.s.task, self.s.map, self.s.preset, reward_values, widths, self.s.backend, steps)
 
-    # --- one generation -------------------------------------------------------------------------
+    def score(self, phase: int, outcome: dict) -> float:
+        """The value a phase maximizes: the true objective in phase 1, the shaped return (or objective) in
+        phase 2."""
+        use_return = phase == 2 and self.s.phase2_objective == "return"
+        return float(outcome["shaped_return" if use_return else "objective"])
+
+    # --- ask, train, tell -----------------------------------------------------------------------
     def ask_generation(self, study: optuna.Study, phase: int, generation: int, n: int) -> list[optuna.Trial]:
         """n new trials of one CMA-ES generation."""
         study.sampler = _sampler(self.s, phase, generation, study)
@@ -162,53 +161,22 @@ class Search:
             t.set_user_attr("generation", generation)
         return trials
 
-    def job(self, phase: int, members: list[tuple[int, dict]], run_dir: Path, reward: dict | None,
-            rung: int, replicas: tuple[int, ...] = ()) -> PopulationJob:
-        """One population job of trials (number, params) that share a static shape, trained to the rung's steps
-        (with the training seeds `replicas`; (): each trial's own)."""
-        setups = [self.setup(phase, params, reward, self.s.preset.rung_steps[rung]) for _, params in members]
+    def job(self, phase: int, members: list[tuple[int, tuple]], run_dir: Path,
+            replicas: tuple[int, ...] = ()) -> PopulationJob:
+        """One population job of trials (number, setup: self.setup's (TrainConfig, Hparams)) that share a static
+        shape and step budget (with the training seeds `replicas`; (): each trial's own)."""
+        numbers, setups = zip(*members)
         hp = hparams_to_numpy(stack_hparams([hp for _, hp in setups]))
-        return PopulationJob(setups[0][0], hp, tuple(n for n, _ in members), self.s.seed, phase, str(run_dir),
-                             replicas=replicas)
-
-    def plan(self, phase: int, generation: int, trials: list[optuna.Trial], reward: dict | None,
-             rung: int) -> list[PopulationJob]:
-        """Trials of a generation (at a rung) as populations: grouped by static shape, at most preset.population
-        per job; each trial remembers its rung and population directory (a resume rebuilds the same jobs)."""
-        groups: dict = {}
-        for t in sorted(trials, key=lambda t: t.number):
-            groups.setdefault(self.setup(phase, t.params, reward)[0], []).append(t)
-        tag = f"gen{generation:03d}" + (f"_rung{rung}" if len(self.s.preset.rung_steps) > 1 else "")
-        jobs = []
-        for members in groups.values():
-            for j in range(0, len(members), self.s.preset.population):
-                part = members[j:j + self.s.preset.population]
-                run_dir = self.out / "trials" / f"phase{phase}" / f"{tag}_pop{len(jobs)}"
-                for t in part:
-                    t.set_user_attr("run_dir", str(run_dir))
-                    t.set_user_attr("rung", rung)
-                jobs.append(self.job(phase, [(t.number, t.params) for t in part], run_dir, reward, rung))
-        return jobs
-
-    def replan(self, study: optuna.Study, phase: int, running: list, reward: dict | None) -> list[PopulationJob]:
-        """The jobs of an interrupted generation, rebuilt from the run directories its trials remember (with
-        every member, told or not, so that each population matches its checkpoint)."""
-        everyone = study.get_trials(deepcopy=False)
-        jobs = []
-        for run_dir in sorted({t.user_attrs["run_dir"] for t in running}):
-            members = [t for t in everyone if t.user_attrs.get("run_dir") == run_dir]
-            jobs.append(self.job(phase, sorted((t.number, t.params) for t in members), Path(run_dir), reward,
-                                 int(members[0].user_attrs.get("rung", 0))))
-        return jobs
+        return PopulationJob(setups[0][0], hp, numbers, self.s.seed, phase, str(run_dir), replicas=replicas)
 
     def run_jobs(self, study: optuna.Study, phase: int, label: str, jobs: list[PopulationJob], steps: int,
-                 tell: list[optuna.Trial], n_total: int, on_result=None) -> list[dict]:
-        """Train the populations; tell each trial of `tell` and call on_result(job, outcomes) as its population
-        finishes; every agent's outcome."""
+                 tell: list[optuna.Trial], n_total: int, executor, on_result=None) -> list[dict]:
+        """Train the populations on `executor`; tell each trial of `tell` and call on_result(job, outcomes) as its
+        population finishes; every agent's outcome."""
         by_number = {t.number: t for t in tell}
-        if getattr(self.executor, "in_process", False):  # jobs run inside submit: their own bars show progress
+        if getattr(executor, "in_process", False):  # jobs run inside submit: their own bars show progress
             jobs = [replace(job, progress=self.progress) for job in jobs]
-        futures = {self.executor.submit(run_population, job): job for job in jobs}
+        futures = {executor.submit(run_population, job): job for job in jobs}
         total = sum(len(j.numbers) for j in jobs) * steps
         done_before = len(study.get_trials(deepcopy=False, states=FINISHED))
         bar = tqdm(total=total, unit="step", unit_scale=True, disable=not self.progress, smoothing=0.05, desc=label)
@@ -239,46 +207,6 @@ class Search:
         self.tick(study, every_s=0.0)
         return outcomes
 
-    def run_generation(self, study: optuna.Study, phase: int, generation: int, trials: list[optuna.Trial],
-                       jobs: list[PopulationJob], reward: dict | None, n_total: int) -> None:
-        """Train a generation from the rung of `jobs` on: with successive halving, every rung but the last keeps
-        the best 1/eta of the trials (by the phase's score) and prunes the rest; the last rung tells everyone."""
-        rungs = self.s.preset.rung_steps
-        rung = int(trials[0].user_attrs.get("rung", 0)) if trials else 0
-        alive = trials
-        while True:
-            last = rung == len(rungs) - 1
-            label = f"phase {phase} generation {generation}" + (f" rung {rung}" if len(rungs) > 1 else "")
-            outcomes = self.run_jobs(study, phase, label, jobs, rungs[rung], alive if last else [], n_total)
-            if last:
-                return
-            alive = self.prune(study, phase, alive, {o["number"]: o for o in outcomes}, rungs[rung])
-            for job in jobs:
-                drop_checkpoint(job.run_dir)
-            rung += 1
-            jobs = self.plan(phase, generation, alive, reward, rung)
-
-    def prune(self, study: optuna.Study, phase: int, alive: list[optuna.Trial], outcomes: dict,
-              steps: int) -> list[optuna.Trial]:
-        """Successive halving at one rung: fail the failed, keep the best ceil(n / eta), prune the others (their
-        rung score is their reported value, which CMA-ES counts). The survivors, in trial order."""
-        ok = []
-        for t in alive:
-            o = outcomes[t.number]
-            if o.get("failed"):
-                self.tell(study, phase, t, o)
-            else:
-                ok.append(t)
-        ranked = sorted(ok, key=lambda t: (-_score(self.s, phase, outcomes[t.number]), t.number))
-        keep = ranked[:max(1, -(-len(alive) // self.s.preset.halving))]
-        for t in ranked[len(keep):]:
-            o = outcomes[t.number]
-            self.store(t, o)
-            t.set_user_attr("pruned_at_steps", steps)
-            t.report(_score(self.s, phase, o), steps)
-            study.tell(t, state=TrialState.PRUNED)
-        return sorted(keep, key=lambda t: t.number)
-
     def store(self, trial: optuna.Trial, outcome: dict) -> None:
         """A trial's outcome as user attributes (parameters are already stored)."""
         for key in ("objective", "objective_se", "success", "collision", "shaped_return", "eval_steps", "curve",
@@ -292,12 +220,12 @@ class Search:
         if outcome.get("failed"):
             study.tell(trial, state=TrialState.FAIL)
         else:
-            study.tell(trial, _score(self.s, phase, outcome))
+            study.tell(trial, self.score(phase, outcome))
 
-    # --- one phase ------------------------------------------------------------------------------
-    def run_phase(self, phase: int, reward: dict | None) -> dict:
-        """Run a phase to its trial budget (continuing a stored one), re-evaluate its top trials, name the winner:
-        {'number', 'params', 'policy', 'objective', ...}."""
+    # --- one phase, both phases -----------------------------------------------------------------
+    def run_phase(self, phase: int, reward: dict | None, executor) -> dict:
+        """Run a phase to its trial budget on `executor` (continuing a stored one), re-evaluate its top trials,
+        name the winner: {'number', 'params', 'policy', 'objective', ...}."""
         n_total = self.s.preset.phase1_trials if phase == 1 else self.s.preset.phase2_trials
         study = open_study(self.storage, f"{self.s.study}-phase{phase}", self.identity(phase, reward), self.s.resume,
                            ignored={"preset": JUDGING})
@@ -313,112 +241,34 @@ class Search:
                     study.tell(optuna.Trial(study, t._trial_id), state=TrialState.FAIL)
                 running = [t for t in running if "run_dir" in t.user_attrs]
                 trials = [optuna.Trial(study, t._trial_id) for t in running]
-                jobs = self.replan(study, phase, running, reward)
+                jobs = replan(self, study, phase, running, reward)
             elif finished < n_total:
                 generation = 1 + max((int(t.user_attrs.get("generation", -1))
                                       for t in study.get_trials(deepcopy=False)), default=-1)
                 trials = self.ask_generation(study, phase, generation, min(self.s.preset.generation, n_total - finished))
-                jobs = self.plan(phase, generation, trials, reward, 0)
+                jobs = plan(self, phase, generation, trials, reward, 0)
             else:
                 break
             if jobs:
-                self.run_generation(study, phase, generation, trials, jobs, reward, n_total)
+                run_generation(self, study, phase, generation, trials, jobs, reward, n_total, executor)
                 export_best(study, phase, self.out)
                 write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
-        return self.name_winner(study, phase, reward)
-
-    def name_winner(self, study: optuna.Study, phase: int, reward: dict | None) -> dict:
-        """Judge the top trials (and the seeded trial 0): each trained with preset.reeval_seeds training seeds (its
-        own and fresh ones) and every seed's policy re-evaluated on fresh episodes; the best mean score wins, a
-        trial with a diverged seed only after every trial without one."""
-        done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        if not done:
-            raise RuntimeError(f"phase {phase}: every trial failed; see {self.out / 'trials.csv'}")
-        seeds, episodes = self.s.preset.reeval_seeds, self.s.preset.reeval_episodes
-        top = sorted(done, key=lambda t: t.value, reverse=True)[:self.s.preset.reeval_top]
-        chosen = {t.number: t for t in top + [t for t in done if t.number == 0]}
-        runs = study.user_attrs.get("reeval_runs", {})  # run_key(number, replica) -> {policy, re-evaluation}
-        for n, t in chosen.items():
-            runs.setdefault(run_key(n, 0), {"policy": t.user_attrs["policy"]})
-        def store(job: PopulationJob, outcomes: list[dict]) -> None:  # a killed judging keeps the seeds it trained
-            for o in outcomes:
-                keep = ("failed", "error") if o.get("failed") else ("policy", "objective")
-                runs[run_key(o["number"], o["replica"])] = {k: o[k] for k in keep}  # objective: its training's
-            study.set_user_attr("reeval_runs", runs)
-            drop_checkpoint(job.run_dir)
-
-        jobs = self.seed_jobs(phase, chosen, reward, missing_seeds(runs, chosen, seeds))
-        if jobs:
-            label = f"phase {phase} judging {len(chosen)} trials x {seeds} seeds"
-            n_finished = len(study.get_trials(deepcopy=False, states=FINISHED))
-            self.run_jobs(study, phase, label, jobs, self.s.preset.steps, [], n_finished, on_result=store)
-        futures = {}
-        for n, t in chosen.items():
-            cfg, hp = self.setup(phase, t.params, reward)
-            cfg = replace(cfg, eval_episodes=episodes)
-            env_params = {k: np.asarray(v) for k, v in hp.env._asdict().items()}
-            for key in [run_key(n, r) for r in range(seeds)]:
-                if runs[key].get("failed") or runs[key].get("episodes") == episodes:
-                    continue  # diverged, or re-evaluated already
-                futures[key] = self.executor.submit(run_reeval, ReevalJob(cfg, env_params, runs[key]["policy"], n))
-        for key, fut in futures.items():
-            runs[key].update({**fut.result(), "episodes": episodes})
-        study.set_user_attr("reeval_runs", runs)
-        self.tick(study, every_s=0.0)
-        summaries = {str(n): judged(runs, n, seeds) for n in chosen}
-        study.set_user_attr("reeval", summaries)
-
-        rank = lambda n: (summaries[str(n)]["failed_seeds"] == 0, _score(self.s, phase, summaries[str(n)]), -n)
-        winner = max(chosen, key=rank)
-        t = chosen[winner]
-        result = {"phase": phase, "number": winner, "params": t.params, "policy": t.user_attrs["policy"],
-                  "objective": t.user_attrs["objective"], "shaped_return": t.user_attrs["shaped_return"],
-                  "reeval": summaries[str(winner)], "seeded_reeval": summaries.get("0"),
-                  "reeval_episodes": episodes, "reeval_seeds": seeds}
-        study.set_user_attr("winner", result)
-        copy_policy(t.user_attrs["policy"], self.out / "best" / f"phase{phase}_policy")
-        return result
-
-    def seed_jobs(self, phase: int, chosen: dict, reward: dict | None, pairs: list[tuple[int, int]]) -> list:
-        """Populations that train the (number, replica) pairs to the full budget: grouped by static shape, split
-        evenly into at most preset.population agents each, in a directory named after their members."""
-        groups: dict = {}
-        for n, r in pairs:
-            groups.setdefault(self.setup(phase, chosen[n].params, reward)[0], []).append((n, r))
-        jobs = []
-        for members in groups.values():
-            for part in split_evenly(members, self.s.preset.population):
-                run_dir = self.out / "trials" / f"phase{phase}" / f"judging_{members_tag(part)}"
-                jobs.append(self.job(phase, [(n, chosen[n].params) for n, _ in part], run_dir, reward,
-                                     len(self.s.preset.rung_steps) - 1, tuple(r for _, r in part)))
-        return jobs
-
-    def steps_trained(self, study: optuna.Study) -> int:
-        """Env steps a phase's finished trials trained, every rung they reached counted."""
-        rungs = self.s.preset.rung_steps
-        return sum(sum(rungs[:int(t.user_attrs.get("rung", 0)) + 1])
-                   for t in study.get_trials(deepcopy=False, states=FINISHED))
-
-    def steps_judging(self, study: optuna.Study) -> int:
-        """Env steps a phase spent retraining its top trials with fresh seeds (name_winner)."""
-        fresh = [k for k in study.user_attrs.get("reeval_runs", {}) if not k.endswith("/0")]
-        return len(fresh) * self.s.preset.steps
+        return name_winner(self, study, phase, reward, executor)
 
     def run(self, executor) -> dict:
         """Both phases with jobs on `executor`; returns and writes summary.json."""
-        self.executor = executor
-        w1 = self.run_phase(1, None)
-        w2 = self.run_phase(2, w1["params"])
+        w1 = self.run_phase(1, None, executor)
+        w2 = self.run_phase(2, w1["params"], executor)
         copy_policy(w2["policy"], self.out / "best_policy")
         replace_text(self.out / "best_policy_trial.json", json.dumps(
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
         write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
         studies = list(phase_studies(self.storage, self.s.study).values())
         summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name,
-                   "env_steps_trained": sum(self.steps_trained(st) for st in studies),
+                   "env_steps_trained": sum(steps_trained(st, self.s.preset.rung_steps) for st in studies),
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,
-                   "env_steps_judging": sum(self.steps_judging(st) for st in studies),
+                   "env_steps_judging": sum(steps_judging(st, self.s.preset.steps) for st in studies),
                    "storage": masked(self.s.storage_url),
                    "wall_s": round(sum(st.user_attrs.get("wall_s", 0.0) for st in studies), 1),  # over resumes
                    "wall_s_this_run": round(time.perf_counter() - self.t0, 1),
