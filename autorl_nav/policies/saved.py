@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from autorl_nav.files import pair_paths, read_pair, write_pair
-from autorl_nav.policies.saved_checks import bounds_problem, config_problem, meta_problem
+from autorl_nav.policies.saved_checks import actor_problem, meta_problem
 
 FORMAT = "autorl-nav-policy"
 VERSION = 1
@@ -114,19 +114,13 @@ def load_policy(path: str | Path) -> NumpyActor:
         why = f"layer shapes differ from {js.name}"
     if why or arrays["action_low"].shape != (2,) or arrays["action_high"].shape != (2,):
         raise PolicyFileError(f"{npz}: not an obs_dim -> 2 actor with (2,) action bounds: {why}")
-    bad = [k for k in names if not np.isfinite(arrays[k]).all()]
-    if bad:
-        raise PolicyFileError(f"{npz}: arrays {bad} hold NaN or inf")
-    cfg = dict(doc["config"])
-    why = config_problem(cfg, scale.shape[0])
-    if why:
-        raise PolicyFileError(f"{js}: {why}")
-    why = bounds_problem(arrays["action_low"], arrays["action_high"], cfg)
-    if why:
-        raise PolicyFileError(f"{npz}: {why}")
     for a in arrays.values():
         a.setflags(write=False)
-    return NumpyActor(layers, scale, arrays["action_low"], arrays["action_high"], cfg, dict(meta))
+    actor = NumpyActor(layers, scale, arrays["action_low"], arrays["action_high"], dict(doc["config"]), dict(meta))
+    why = actor_problem(actor)  # the controller's check of an actor handed to it in memory
+    if why:
+        raise PolicyFileError(f"{npz}, {js}: {why}")
+    return actor
 
 
 def policy_file(spec: str | Path) -> Path:
