@@ -12,8 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from autorl_nav.eval.cells import NOISE_LEVELS, Bucket, Cell
+from autorl_nav.eval.cells import NOISE_LEVELS
 from autorl_nav.eval.plots import COLORS, _save, plot_trajectories, plt
+from autorl_nav.eval.result_rows import row_cell_id
 from autorl_nav.eval.results import UNHASHED_VERSION, ResultsDir
 from autorl_nav.eval.stats import wilson
 from autorl_nav.sim.maps import load_map
@@ -138,20 +139,12 @@ def success_vs_noise(sel: list[dict], task: str, out: Path) -> Figure:
     return _finish(fig, title, f"success_vs_noise_{task}", out)
 
 
-def cell_id(row: dict) -> str:
-    """The id (Cell.id) of the cell a results row belongs to."""
-    kind, lo, hi = re.fullmatch(r"([a-z]+)([\d.]+)-([\d.]+|inf)", row["bucket"]).groups()
-    noise = (row["noise_source"], row["noise_level"]) if row["noise_source"] else None
-    return Cell(row["building"], row["task"], row["sweep"], row["pedestrians"], Bucket(kind, float(lo), float(hi)),
-                noise).id
-
-
 def sample_trajectories(results: ResultsDir, sel: list[dict], task: str, out: Path) -> Figure:
     """Figs. 6 and 10: the first two policies' stored episodes in the first building, on its map, with the
     guidance path."""
     m = results.manifest()
-    label, cell = sel[0]["building"], cell_id(sel[0])
-    mine = [r for r in sel if cell_id(r) == cell]  # episode numbers repeat in every building and cell
+    label, cell = sel[0]["building"], row_cell_id(sel[0])
+    mine = [r for r in sel if row_cell_id(r) == cell]  # episode numbers repeat in every building and cell
     occ = load_map(m["request"]["buildings"][label])
     # stored in the simulator's map-local frame (format 1: already in map coordinates); drawn in map coordinates
     shift = np.zeros(2) if m["format_version"] == UNHASHED_VERSION else np.asarray(occ.origin[:2])
