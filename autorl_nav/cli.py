@@ -67,10 +67,16 @@ def _warn(message: str | None) -> None:
         print(f"autorl-nav: warning: {message}", file=sys.stderr)
 
 
-def _stop_on_sigterm(signum, frame) -> None:
-    """SIGTERM to a search: exit with 143 through the normal unwinding, so that its workers are stopped too."""
-    print("autorl-nav: SIGTERM: stopping the search and its workers; --resume continues it", file=sys.stderr)
-    raise SystemExit(128 + signal.SIGTERM)
+def _stop_on_sigterm(resumable: bool):
+    """A SIGTERM handler for a search: exit with 143 through the normal unwinding, so that its workers are stopped
+    too, saying whether --resume continues it (not for a storage in memory)."""
+    then = "--resume continues it" if resumable else "its storage was in memory: its trials are lost"
+
+    def stop(signum, frame) -> None:
+        print(f"autorl-nav: SIGTERM: stopping the search and its workers; {then}", file=sys.stderr)
+        raise SystemExit(128 + signal.SIGTERM)
+
+    return stop
 
 
 def _cmd_search(args: argparse.Namespace) -> int:
@@ -108,14 +114,8 @@ def _cmd_search(args: argparse.Namespace) -> int:
         _warn(f"--resume: no search stored for study {args.study!r} in {masked(settings.storage_url)}; "
               f"starting a new one")
     executor = make_executor(args.executor, args.workers, args.address)
-
-    def stop_for_good(signum, frame) -> None:
-        """SIGTERM to a search in memory: as _stop_on_sigterm, without promising a resume."""
-        print("autorl-nav: SIGTERM: stopping the search and its workers (its storage was in memory: its trials "
-              "are lost)", file=sys.stderr)
-        raise SystemExit(128 + signal.SIGTERM)
-
-    signal.signal(signal.SIGTERM, _stop_on_sigterm if keeps_trials(settings.storage_url) else stop_for_good)
+    resumable = keeps_trials(settings.storage_url)
+    signal.signal(signal.SIGTERM, _stop_on_sigterm(resumable))
     try:
         summary = search.run(executor)
     except BaseException:  # SIGTERM, Ctrl-C or an error: no worker trains on after this process
@@ -133,8 +133,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
           f"true objective {w2['reeval']['objective']:.3f} +- {w2['reeval']['objective_se']:.3f}")
     print(f"best policy: {summary['best_policy']}")
     print(f"figures: {', '.join(summary['figures'])}")
-    print(f"trials: {summary['trials_table']}" + (f"   dashboard: {summary['dashboard']}"
-                                                  if keeps_trials(settings.storage_url) else ""))
+    print(f"trials: {summary['trials_table']}" + (f"   dashboard: {summary['dashboard']}" if resumable else ""))
     return 0
 
 
@@ -266,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="agents trained side by side, seeds seed..seed+N-1 (a multiple of the core count uses every core)")
     tr.add_argument("--seed", type=int, default=0, help="first seed")
     tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
-    tr.add_argument("--buffer-size", type=int, default=1_000_000, 
+    tr.add_argument("--buffer-size", type=int, default=1_000_000,
                     help="replay transitions per agent, kept in memory and in the checkpoint: 282 bytes each for P2P, "
                          "290 for PF (float32), so the default costs about 850 MB for 3 P2P agents")
     tr.add_argument("--replay-dtype", choices=("float32", "float16"), default="float32",
