@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 from scipy import ndimage
+from scipy.sparse.csgraph import dijkstra
 
+from autorl_nav.sim.cell_graph import build_cell_graph, check_grids
 from autorl_nav.sim.maps import load_map
-from autorl_nav.sim.planner import PlanningError, path_pool, plan_path
+from autorl_nav.sim.planner import PlanningError, path_pool, pooled_path
 
 RES = 0.05  # [m / cell]
 
@@ -60,11 +62,20 @@ def length(verts: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(verts, axis=0), axis=1).sum())
 
 
+def one_path(region: np.ndarray, clear: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
+             weight: float = 1.0) -> np.ndarray | str:
+    """pooled_path (as the pool and the pedestrian routes call it) from the (iy, ix) start cell to the goal cell."""
+    graph = build_cell_graph(*check_grids(region, clear, RES), RES, weight)
+    s, g = int(graph.node[start]), int(graph.node[goal])
+    dist, pred = dijkstra(graph.csr, directed=True, indices=s, return_predecessors=True)
+    return pooled_path(graph, dist, pred, s, g, RES, max_vertices=48)
+
+
 @pytest.mark.parametrize("weight", [0.0, 1.0])
 def test_empty_room_is_near_straight(weight):
     region = room()
     start, goal = (5, 4), (33, 55)
-    verts = plan_path(region, clearance(region), start, goal, RES, clearance_weight=weight)
+    verts = one_path(region, clearance(region), start, goal, weight)
     assert verts.dtype == np.float64 and verts.ndim == 2 and verts.shape[1] == 2
     np.testing.assert_allclose(verts[0], centre(start))
     np.testing.assert_allclose(verts[-1], centre(goal))
@@ -76,19 +87,13 @@ def test_empty_room_is_near_straight(weight):
 def test_path_goes_through_the_door():
     region = door_room()
     start, goal = (5, 5), (35, 55)
-    verts = plan_path(region, clearance(region), start, goal, RES)
+    verts = one_path(region, clearance(region), start, goal)
     assert in_region(region, verts)
     iy, ix = cells_of(dense(verts))
     at_wall = ix == 30
     assert at_wall.any() and ((iy[at_wall] >= 24) & (iy[at_wall] < 30)).all()
     np.testing.assert_allclose(verts[[0, -1]], [centre(start), centre(goal)])
     assert len(verts) >= 3  # the straight line is blocked
-
-
-def test_same_cell_gives_one_vertex():
-    region = room()
-    verts = plan_path(region, clearance(region), (7, 9), (7, 9), RES)
-    np.testing.assert_allclose(verts, [centre((7, 9))])
 
 
 def test_clearance_weight_keeps_off_walls():
@@ -98,7 +103,7 @@ def test_clearance_weight_keeps_off_walls():
     clear = clearance(region)
 
     def min_clearance(weight: float) -> float:
-        verts = plan_path(region, clear, start, goal, RES, clearance_weight=weight)
+        verts = one_path(region, clear, start, goal, weight)
         assert in_region(region, verts)
         iy, ix = cells_of(dense(verts))
         return float(clear[iy, ix].min())
@@ -106,31 +111,17 @@ def test_clearance_weight_keeps_off_walls():
     assert min_clearance(0.0) < 0.15 < min_clearance(5.0)
 
 
-def test_disconnected_rooms_raise():
+def test_disconnected_rooms_are_unreachable():
     region = room()
     region[:, 30] = False
-    with pytest.raises(PlanningError, match=r"goal cell \(20, 50\) is not reachable from start cell \(20, 10\)"):
-        plan_path(region, clearance(region), (20, 10), (20, 50), RES)
+    assert one_path(region, clearance(region), (20, 10), (20, 50)) == "unreachable"
 
 
 def test_no_corner_cutting():
     region = np.zeros((20, 20), dtype=bool)
     region[2:10, 2:10] = True
     region[10:18, 10:18] = True  # touches the first block only at a corner
-    with pytest.raises(PlanningError, match="not reachable"):
-        plan_path(region, clearance(region), (5, 5), (15, 15), RES)
-
-
-@pytest.mark.parametrize("start, goal, message", [
-    ((0, 5), (20, 20), r"start cell \(iy=0, ix=5\) is not in the region"),
-    ((20, 20), (20, 30), r"goal cell \(iy=20, ix=30\) is not in the region"),
-    ((20, 20), (40, 20), r"goal cell \(iy=40, ix=20\) is outside the \(40, 60\) grid"),
-    ((-1, 20), (20, 20), r"start cell \(iy=-1, ix=20\) is outside"),
-])
-def test_outside_the_region_raises(start, goal, message):
-    region = door_room()
-    with pytest.raises(PlanningError, match=message):
-        plan_path(region, clearance(region), start, goal, RES)
+    assert one_path(region, clearance(region), (5, 5), (15, 15)) == "unreachable"
 
 
 def check_pool(region, verts, counts, n_paths, min_m, max_m, max_vertices):

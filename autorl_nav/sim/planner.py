@@ -26,18 +26,6 @@ _MAX_FAILS_PER_PATH = 8  # pool goals that may fail (unreachable, too many verti
 _MAX_TOL_DOUBLINGS = 6  # re-simplifications with a doubled tolerance before a path is dropped
 
 
-def _node_of(graph: CellGraph, cell: tuple[int, int], what: str) -> int:
-    """Node index of an (iy, ix) cell, or PlanningError naming it when it is outside the region."""
-    iy, ix = (int(v) for v in cell)
-    h, w = graph.node.shape
-    if not (0 <= iy < h and 0 <= ix < w):
-        raise PlanningError(f"{what} cell (iy={iy}, ix={ix}) is outside the ({h}, {w}) grid")
-    k = int(graph.node[iy, ix])
-    if k < 0:
-        raise PlanningError(f"{what} cell (iy={iy}, ix={ix}) is not in the region (blocked or too close to a wall)")
-    return k
-
-
 def segment_cost(cell_cost: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
     """Cost [cells] of the straight segment p -> q ((x, y) [cells]) over every cell whose interior it crosses; inf if one is outside the region."""
     d = q - p
@@ -99,30 +87,6 @@ def _vertices(graph: CellGraph, nodes: np.ndarray, cum_m: np.ndarray, res: float
     pts = np.stack([cells[:, 1], cells[:, 0]], axis=1) + 0.5  # (x, y) [cells]
     kept = rdp_indices(graph.cell_cost, pts, tol_m / res)
     return pts[shortcut_indices(graph.cell_cost, pts, cum_m / res, kept)] * res
-
-
-def plan_path(
-    region: np.ndarray,
-    clearance_m: np.ndarray,
-    start_cell: tuple[int, int],
-    goal_cell: tuple[int, int],
-    resolution: float,
-    *,
-    clearance_weight: float = 1.0,
-    simplify_m: float = 0.1,
-) -> np.ndarray:
-    """(V, 2) float64 path vertices in grid metres (x = (ix + 0.5) * res, y = (iy + 0.5) * res) from start to goal, inclusive.
-
-    start_cell and goal_cell are (iy, ix); raises PlanningError when either is outside the region or they are not connected.
-    """
-    region, clearance = check_grids(region, clearance_m, resolution)
-    graph = build_cell_graph(region, clearance, resolution, clearance_weight)
-    s, g = _node_of(graph, start_cell, "start"), _node_of(graph, goal_cell, "goal")
-    dist, pred = dijkstra(graph.csr, directed=True, indices=s, return_predecessors=True)
-    if not np.isfinite(dist[g]):
-        raise PlanningError(f"goal cell {tuple(goal_cell)} is not reachable from start cell {tuple(start_cell)} within the region")
-    nodes = trace_nodes(pred, s, g)
-    return _vertices(graph, nodes, dist[nodes], resolution, simplify_m)
 
 
 def pooled_path(graph: CellGraph, dist: np.ndarray, pred: np.ndarray, src: int, goal: int, res: float, max_vertices: int) -> np.ndarray | str:
