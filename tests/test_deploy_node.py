@@ -140,24 +140,23 @@ def test_policy_meta_gives_the_pf_waypoints_and_the_goal_tolerance(tmp_path):
         Controller(str(tmp_path / "old"))
 
 
-class _Shell(Shell):
-    """A shell on a hand-set clock that records what it would publish and log."""
+class _FakeTransport:
+    """A ros_shell.Transport on a hand-set clock that records what it would publish and log."""
 
-    def __init__(self, core, pose_type="odometry"):
-        super().__init__(core, pose_type)
+    def __init__(self):
         self.t, self.sent, self.warnings, self.statuses = 0.0, [], [], []
 
     def now(self):
         return self.t
 
-    def publish(self, v, omega):
+    def publish_twist(self, v, omega):
         self.sent.append((v, omega))
+
+    def publish_status(self, status):
+        self.statuses.append(status)
 
     def warn(self, text):
         self.warnings.append(text)
-
-    def on_status(self, status):
-        self.statuses.append(status)
 
 
 def _pose_msg(x, y, yaw, frame="map", stamped_pose=False):
@@ -166,7 +165,8 @@ def _pose_msg(x, y, yaw, frame="map", stamped_pose=False):
 
 
 def test_the_shell_reads_messages_and_ignores_poses_in_another_frame():
-    shell = _Shell(_core())
+    ros = _FakeTransport()
+    shell = Shell(ros, _core(), "odometry")
     assert yaw_of(_pose_msg(0, 0, 2.5).pose.pose.orientation) == pytest.approx(2.5)
     assert pose_of(_pose_msg(1.0, 2.0, -1.0, stamped_pose=True), "pose") == pytest.approx((1.0, 2.0, -1.0))
     path = Msg(poses=[Msg(pose=Msg(position=Msg(x=float(i), y=2.0 * i))) for i in range(3)])
@@ -174,19 +174,19 @@ def test_the_shell_reads_messages_and_ignores_poses_in_another_frame():
     shell.goal_cb(Msg(header=Msg(frame_id="map"), pose=Msg(position=Msg(x=6.0, y=4.0))))
     shell.scan_cb(Msg(ranges=RANGES, angle_min=A0, angle_increment=INC, range_min=0.05, range_max=20.0))
     shell.pose_cb(_pose_msg(1.0, 1.0, 0.2, frame="odom"))
-    assert shell.core.pose is None and "frame 'odom'" in shell.warnings[-1]
+    assert shell.core.pose is None and "frame 'odom'" in ros.warnings[-1]
     shell.control_cb()
-    assert shell.statuses == ["no_pose"] and shell.sent == [(0.0, 0.0)]
+    assert ros.statuses == ["no_pose"] and ros.sent == [(0.0, 0.0)]
     shell.pose_cb(_pose_msg(1.0, 1.0, 0.2))
     shell.control_cb()
-    assert shell.statuses[-1] == "driving" and shell.sent[-1] != (0.0, 0.0)
-    shell.t = 0.5
+    assert ros.statuses[-1] == "driving" and ros.sent[-1] != (0.0, 0.0)
+    ros.t = 0.5
     shell.watchdog_cb()
-    assert shell.sent[-1] == (0.0, 0.0) and shell.statuses[-1] == "stale_scan"
+    assert ros.sent[-1] == (0.0, 0.0) and ros.statuses[-1] == "stale_scan"
     shell.path_cb(path)  # a path for a P2P policy: warned, not raised
-    assert "path ignored" in shell.warnings[-1]
+    assert "path ignored" in ros.warnings[-1]
     shell.shutdown()
-    assert shell.sent[-1] == (0.0, 0.0)
+    assert ros.sent[-1] == (0.0, 0.0)
 
 
 def test_make_core_names_the_bad_parameter(tmp_path):

@@ -1,4 +1,4 @@
-"""autorl_nav_node: a saved policy driving a robot through ROS 1 (rospy), a thin shell around deploy/ros_shell.
+"""autorl_nav_node: a saved policy driving a robot through ROS 1 (rospy), deploy/ros_shell.Shell on a rospy transport.
 
 Subscribes to the scan (sensor_msgs/LaserScan), the pose (nav_msgs/Odometry or a pose topic), a goal
 (geometry_msgs/PoseStamped, as RViz sends it) or a path (nav_msgs/Path); publishes geometry_msgs/Twist at 5 Hz
@@ -32,29 +32,28 @@ def import_rospy():
     return rospy
 
 
-class Ros1Shell(Shell):
-    """The shell on rospy's clock (sim time when /use_sim_time is set), publisher and logger."""
+class Ros1Transport:
+    """ros_shell.Transport on rospy: its clock (sim time when /use_sim_time is set), publishers and logger."""
 
-    def __init__(self, rospy, core, pose_type, cmd_pub, status_pub):
-        super().__init__(core, pose_type)
+    def __init__(self, rospy, cmd_pub, status_pub):
         self.rospy, self.cmd_pub, self.status_pub = rospy, cmd_pub, status_pub
 
     def now(self) -> float:
         return self.rospy.get_time()
 
-    def publish(self, v: float, omega: float) -> None:
+    def publish_twist(self, v: float, omega: float) -> None:
         from geometry_msgs.msg import Twist
 
         msg = Twist()
         msg.linear.x, msg.angular.z = v, omega
         self.cmd_pub.publish(msg)
 
-    def warn(self, text: str) -> None:
-        self.rospy.logwarn_throttle(2.0, text)
-
-    def on_status(self, status: str) -> None:
+    def publish_status(self, status: str) -> None:
         self.rospy.loginfo(f"autorl_nav_node: {status}")
         self.status_pub.publish(status)
+
+    def warn(self, text: str) -> None:
+        self.rospy.logwarn_throttle(2.0, text)
 
 
 def main() -> int:
@@ -70,14 +69,15 @@ def main() -> int:
     except ValueError as e:  # PolicyFileError, ScanError and bad parameters are ValueErrors
         rospy.logfatal(f"autorl_nav_node: {e}")
         return 2
-    shell = Ros1Shell(rospy, core, param("pose_type"), rospy.Publisher(param("cmd_vel_topic"), Twist, queue_size=1),
-                      rospy.Publisher("~status", String, queue_size=1, latch=True))
+    transport = Ros1Transport(rospy, rospy.Publisher(param("cmd_vel_topic"), Twist, queue_size=1),
+                              rospy.Publisher("~status", String, queue_size=1, latch=True))
+    shell = Shell(transport, core, param("pose_type"))
     for topic, message, callback in shell.inputs(param):
         rospy.Subscriber(topic, message, callback, queue_size=1)
     rospy.on_shutdown(shell.shutdown)
     rospy.Timer(rospy.Duration(CONTROL_PERIOD), shell.control_cb)
     rospy.Timer(rospy.Duration(WATCHDOG_PERIOD), shell.watchdog_cb)
-    shell.on_status("idle")
+    shell.start()
     rospy.spin()
     return 0
 

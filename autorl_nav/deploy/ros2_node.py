@@ -1,4 +1,4 @@
-"""autorl_nav_node for ROS 2 (rclpy): the same shell as the ROS 1 node (deploy/ros_shell), on rclpy's API.
+"""autorl_nav_node for ROS 2 (rclpy): the same deploy/ros_shell.Shell as the ROS 1 node, on an rclpy transport.
 
 Importable only where rclpy exists (a sourced ROS 2 install). UNTESTED here: our CI machines have no ROS 2
 (Debian ships ROS 1 only); the shared logic under it (NavCore, Shell) is tested through the ROS 1 node.
@@ -19,27 +19,26 @@ from std_msgs.msg import String
 from autorl_nav.deploy.ros_shell import CONTROL_PERIOD, PARAMS, WATCHDOG_PERIOD, Shell, make_core
 
 
-class Ros2Shell(Shell):
-    """The shell on a node's clock, publisher and logger."""
+class Ros2Transport:
+    """ros_shell.Transport on an rclpy node: its clock, publishers and logger."""
 
-    def __init__(self, node: Node, core, pose_type: str, cmd_pub, status_pub):
-        super().__init__(core, pose_type)
+    def __init__(self, node: Node, cmd_pub, status_pub):
         self.node, self.cmd_pub, self.status_pub = node, cmd_pub, status_pub
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
-    def publish(self, v: float, omega: float) -> None:
+    def publish_twist(self, v: float, omega: float) -> None:
         msg = Twist()
         msg.linear.x, msg.angular.z = float(v), float(omega)
         self.cmd_pub.publish(msg)
 
-    def warn(self, text: str) -> None:
-        self.node.get_logger().warn(text, throttle_duration_sec=2.0)
-
-    def on_status(self, status: str) -> None:
+    def publish_status(self, status: str) -> None:
         self.node.get_logger().info(f"autorl_nav_node: {status}")
         self.status_pub.publish(String(data=status))
+
+    def warn(self, text: str) -> None:
+        self.node.get_logger().warn(text, throttle_duration_sec=2.0)
 
 
 def main(args=None) -> int:
@@ -62,13 +61,14 @@ def main(args=None) -> int:
         rclpy.shutdown()
         return 2
     latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-    shell = Ros2Shell(node, core, param("pose_type"), node.create_publisher(Twist, param("cmd_vel_topic"), 1),
-                      node.create_publisher(String, "~/status", latched))
+    transport = Ros2Transport(node, node.create_publisher(Twist, param("cmd_vel_topic"), 1),
+                              node.create_publisher(String, "~/status", latched))
+    shell = Shell(transport, core, param("pose_type"))
     for topic, message, callback in shell.inputs(param):  # the scan with the sensor-data QoS (best effort)
         node.create_subscription(message, topic, callback, qos_profile_sensor_data if callback == shell.scan_cb else 1)
     node.create_timer(CONTROL_PERIOD, shell.control_cb)
     node.create_timer(WATCHDOG_PERIOD, shell.watchdog_cb)
-    shell.on_status("idle")
+    shell.start()
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

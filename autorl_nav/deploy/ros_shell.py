@@ -1,16 +1,17 @@
 """What the ROS 1 and ROS 2 nodes share: their parameters, message conversion and callbacks around NavCore.
 
 ROS 1 and ROS 2 messages have the same fields (sensor_msgs/LaserScan, nav_msgs/Odometry, nav_msgs/Path,
-geometry_msgs/PoseStamped, PoseWithCovarianceStamped, Twist), so one shell serves both; a node subclasses it
-with its clock, publisher and logger (deploy/ros1_node.py, deploy/ros2_node.py). Without TF the goal or path
-must be in the pose's frame: a pose in another frame than the goal in force is ignored (so it goes stale and the
-robot stops) and said so.
+geometry_msgs/PoseStamped, PoseWithCovarianceStamped, Twist), so one shell serves both; a node gives it a
+Transport: its clock, publishers and logger (deploy/ros1_node.Ros1Transport, deploy/ros2_node.Ros2Transport).
+Without TF the goal or path must be in the pose's frame: a pose in another frame than the goal in force is
+ignored (so it goes stale and the robot stops) and said so.
 """
 
 from __future__ import annotations
 
 import math
 import threading
+from typing import Protocol
 
 import numpy as np
 
@@ -67,29 +68,35 @@ def make_core(param) -> NavCore:
     return NavCore(ctl, limits)
 
 
-class Shell:
-    """Callbacks from messages to a NavCore; a node supplies now() [s], publish(v, omega) and warn(text)."""
+class Transport(Protocol):
+    """What the shell needs of a middleware: a clock, the two publishers and a logger."""
 
-    def __init__(self, core: NavCore, pose_type: str):
-        self.core, self.pose_type = core, pose_type
+    def now(self) -> float:
+        """The node's clock [s] (sim time where the middleware uses it)."""
+
+    def publish_twist(self, v: float, omega: float) -> None:
+        """Send a Twist on the velocity topic: linear.x = v [m/s], angular.z = omega [rad/s]."""
+
+    def publish_status(self, status: str) -> None:
+        """Log a new status and publish it on the node's latched status topic."""
+
+    def warn(self, text: str) -> None:
+        """Log a warning (throttled)."""
+
+
+class Shell:
+    """Callbacks from messages to a NavCore, publishing its decisions through a Transport."""
+
+    def __init__(self, transport: Transport, core: NavCore, pose_type: str):
+        self.transport, self.core, self.pose_type = transport, core, pose_type
         self.goal_frame: str | None = None
         self.status = "idle"
         self.lock = threading.Lock()  # a decision and its publishing are one step (the timers run in threads)
 
-    def now(self) -> float:
-        """The node's clock [s]."""
-        raise NotImplementedError
-
-    def publish(self, v: float, omega: float) -> None:
-        """Send a Twist: linear.x = v [m/s], angular.z = omega [rad/s]."""
-        raise NotImplementedError
-
-    def warn(self, text: str) -> None:
-        """Log a warning (throttled)."""
-        raise NotImplementedError
-
-    def on_status(self, status: str) -> None:
-        """Called when the status changes (a node logs and publishes it)."""
+    def start(self) -> None:
+        """Publish the status in force ("idle" until a tick changes it); a node calls it once it is set up."""
+        with self.lock:
+            self.transport.publish_status(self.status)
 
     def inputs(self, param) -> list[tuple[str, type, object]]:
         """(topic, message class, callback) of each topic the node subscribes to: the scan, the pose, and the goal
@@ -106,15 +113,16 @@ class Shell:
 
     def scan_cb(self, msg) -> None:
         """A sensor_msgs/LaserScan."""
-        self.core.on_scan(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, self.now())
+        self.core.on_scan(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
+                          self.transport.now())
 
     def pose_cb(self, msg) -> None:
         """The robot's pose (message type per pose_type), used only in the goal's frame."""
         frame = msg.header.frame_id
         if self.goal_frame and frame and frame != self.goal_frame:
-            self.warn(f"pose in frame {frame!r}, the goal in {self.goal_frame!r}: ignored (no TF here)")
+            self.transport.warn(f"pose in frame {frame!r}, the goal in {self.goal_frame!r}: ignored (no TF here)")
             return
-        self.core.on_pose(*pose_of(msg, self.pose_type), self.now())
+        self.core.on_pose(*pose_of(msg, self.pose_type), self.transport.now())
 
     def goal_cb(self, msg) -> None:
         """A geometry_msgs/PoseStamped goal (P2P)."""
@@ -122,7 +130,7 @@ class Shell:
             self.core.on_goal(msg.pose.position.x, msg.pose.position.y)
             self.goal_frame = msg.header.frame_id
         except ValueError as e:
-            self.warn(f"goal ignored: {e}")
+            self.transport.warn(f"goal ignored: {e}")
 
     def path_cb(self, msg) -> None:
         """A nav_msgs/Path (PF), starting at the robot."""
@@ -130,31 +138,31 @@ class Shell:
             self.core.on_path(path_of(msg))
             self.goal_frame = msg.header.frame_id
         except ValueError as e:
-            self.warn(f"path ignored: {e}")
+            self.transport.warn(f"path ignored: {e}")
 
     def _send(self, cmd: Command | None) -> None:
         """Publish a decision if it says so, and report a change of status."""
         if cmd is None:
             return
         if cmd.publish:
-            self.publish(cmd.v, cmd.omega)
+            self.transport.publish_twist(cmd.v, cmd.omega)
         if cmd.status != self.status:
             self.status = cmd.status
             if cmd.status == "bad_scan":
-                self.warn(self.core.scan_error)
-            self.on_status(cmd.status)
+                self.transport.warn(self.core.scan_error)
+            self.transport.publish_status(cmd.status)
 
     def control_cb(self, *_) -> None:
         """The 5 Hz control tick."""
         with self.lock:
-            self._send(self.core.control(self.now()))
+            self._send(self.core.control(self.transport.now()))
 
     def watchdog_cb(self, *_) -> None:
         """The 20 Hz check for inputs gone stale while driving."""
         with self.lock:
-            self._send(self.core.watchdog(self.now()))
+            self._send(self.core.watchdog(self.transport.now()))
 
     def shutdown(self) -> None:
         """Stop the robot: a zero twist whatever the state."""
         with self.lock:
-            self.publish(0.0, 0.0)
+            self.transport.publish_twist(0.0, 0.0)
