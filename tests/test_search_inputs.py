@@ -112,21 +112,16 @@ def test_an_unwritable_sqlite_folder_is_refused(tmp_path, capsys):
 
 
 # --- missing optional dependencies ------------------------------------------------------------------------------
-def test_executor_ray_without_ray_is_refused_before_the_study_is_made(monkeypatch, tmp_path, capsys):
-    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError, as if it were not installed
+@pytest.mark.parametrize("module, option, message", [
+    ("ray", ["--executor", "ray"], "--executor ray needs Ray"), ("torch", ["--backend", "torch"], "PyTorch")],
+    ids=["ray", "torch"])
+def test_an_option_without_its_dependency_is_refused_before_the_study_is_made(monkeypatch, tmp_path, capsys, module,
+                                                                              option, message):
+    monkeypatch.setitem(sys.modules, module, None)  # `import module` raises ImportError, as if it were not installed
     out = tmp_path / "s"
-    assert main(["search", "--executor", "ray", "--out", str(out)]) == 2
+    assert main(["search", *option, "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "--executor ray needs Ray" in err, err
-    assert not out.exists()
-
-
-def test_backend_torch_without_pytorch_is_refused_before_the_study_is_made(monkeypatch, tmp_path, capsys):
-    monkeypatch.setitem(sys.modules, "torch", None)
-    out = tmp_path / "s"
-    assert main(["search", "--backend", "torch", "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "PyTorch" in err, err
+    assert message in err, err
     assert not out.exists()
 
 
