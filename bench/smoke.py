@@ -1,6 +1,7 @@
 """The benchmarks' --smoke runs (tests/test_bench_smoke.py): tiny sizes, so that a script runs end to end in seconds
 (compiles aside) and prints its JSON lines, whose figures mean nothing; a smoke run writes nothing into bench/out/.
-Each script imports it as `from smoke import ...` (Python puts the script's folder, bench/, first on sys.path)."""
+Each script imports it as `from smoke import ...` (Python puts a bench/ script's folder first on sys.path; a
+bench/experiments/ script puts bench/ there itself)."""
 
 import sys
 

@@ -1,6 +1,6 @@
-"""The benchmarks keep running: the NumPy baseline builds the package's own state, and every bench/ script's
---smoke run prints JSON lines with the keys its bench/README.md documents (its `Keys (`script.py`): ...` lines; the
-smoke runs are in the slow tier) and writes nothing into bench/out/."""
+"""The benchmarks keep running: the NumPy baseline builds the package's own state, and every bench/ and
+bench/experiments/ script's --smoke run prints JSON lines with the keys its folder's README.md documents (its
+`Keys (`script.py`): ...` lines; the smoke runs are in the slow tier) and writes nothing into bench/out/."""
 
 import json
 import re
@@ -16,6 +16,7 @@ from bench.numpy_step import NumpyP2P
 from tests.search_runs import ROOT
 
 BENCH = ROOT / "bench"
+FOLDERS = (BENCH, BENCH / "experiments")  # the benchmarks, and the experiments that still answer a live question
 # a README entry `Keys (`name.py`): a, b, c` or `Keys (`name.py`, which lines): a, b, c`, continued on the lines below
 # it up to a blank line or the next entry: each line the script prints has every key of one of its entries, and each
 # of its entries is met by a line it prints
@@ -23,16 +24,18 @@ KEYS_LINE = re.compile(r"^Keys \(`(?P<script>\w+\.py)`(?:, [^)]*)?\): (?P<keys>.
 
 
 def documented_keys() -> dict[str, list[set[str]]]:
-    """{script name: [the key set of each of its Keys entries]} from bench/README.md."""
-    entries, current = [], None
-    for line in (BENCH / "README.md").read_text().splitlines():
-        if m := KEYS_LINE.match(line):
-            current = [m["script"], m["keys"]]
-            entries.append(current)
-        elif current and line.strip():
-            current[1] += " " + line
-        else:
-            current = None
+    """{script's path under bench/: [the key set of each of its Keys entries]} from the README.md of each folder."""
+    entries = []
+    for folder in FOLDERS:
+        current = None
+        for line in (folder / "README.md").read_text().splitlines():
+            if m := KEYS_LINE.match(line):
+                current = [(folder / m["script"]).relative_to(BENCH).as_posix(), m["keys"]]
+                entries.append(current)
+            elif current and line.strip():
+                current[1] += " " + line
+            else:
+                current = None
     out = {}
     for script, keys in entries:
         out.setdefault(script, []).append({k.strip() for k in keys.split(",")})
@@ -40,8 +43,10 @@ def documented_keys() -> dict[str, list[set[str]]]:
 
 
 def scripts() -> list[str]:
-    """Every bench/*.py that runs as a script (the others, numpy_step.py, sb3_ddpg.py and smoke.py, are modules)."""
-    return sorted(p.name for p in BENCH.glob("*.py") if 'if __name__ == "__main__":' in p.read_text())
+    """Every bench/*.py and bench/experiments/*.py that runs as a script, as its path under bench/ (the others,
+    numpy_step.py, sb3_ddpg.py and smoke.py, are modules)."""
+    return sorted(p.relative_to(BENCH).as_posix() for folder in FOLDERS for p in folder.glob("*.py")
+                  if 'if __name__ == "__main__":' in p.read_text())
 
 
 def files(folder) -> dict:
@@ -63,7 +68,7 @@ def test_the_numpy_baseline_steps_the_packages_env_state(room_world):
 
 def test_every_benchmark_script_documents_the_keys_of_its_lines():
     keys = documented_keys()
-    assert sorted(keys) == scripts(), "bench/README.md needs a Keys line for each bench/ script, and no other"
+    assert sorted(keys) == scripts(), "each folder's README.md needs a Keys line for each of its scripts, and no other"
     assert all(k and "" not in k for sets in keys.values() for k in sets)
 
 
@@ -79,7 +84,7 @@ def test_a_benchmarks_smoke_run_prints_the_keys_its_readme_documents(script):
     wanted = documented_keys()[script]
     for line in lines:
         missing = min((k - line.keys() for k in wanted), key=len)
-        assert not missing, f"bench/{script} printed a line without {sorted(missing)} (bench/README.md): {line}"
+        assert not missing, f"bench/{script} printed a line without {sorted(missing)} (its README.md): {line}"
     for k in wanted:
         assert any(k <= line.keys() for line in lines), f"no line of bench/{script} has {sorted(k)}"
     assert files(BENCH / "out") == before, f"bench/{script} --smoke wrote into bench/out/"

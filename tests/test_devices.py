@@ -29,7 +29,7 @@ def test_importing_the_package_and_benches_starts_no_jax_backend():
     code = ("import importlib, pkgutil, sys, jax, autorl_nav\n"
             "for m in pkgutil.walk_packages(autorl_nav.__path__, 'autorl_nav.'):\n"
             "    if 'ros' not in m.name: importlib.import_module(m.name)\n"
-            "sys.path.insert(0, 'bench')\n"
+            "sys.path[:0] = ['bench', 'bench/experiments']\n"
             "for b in ('time_to_success', 'train_throughput', 'population_sweep'): importlib.import_module(b)\n"
             "from autorl_nav.train.devices import use_cpu_cores\n"
             "print(use_cpu_cores(3), len(jax.devices()))\n")

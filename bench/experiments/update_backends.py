@@ -2,8 +2,9 @@
 bfloat16) and in PyTorch (bmm), the full JAX update of a 16-agent population under XLA CPU flags, and the same
 update in PyTorch (autorl_nav.train.torch_update) with its mfu.
 
-Prints one JSON line per variant. Run from the repository root: python bench/update_backends.py [--smoke] (~3 min;
---smoke: 2 agents, a small replay memory, a few gradients, XLA's default flags only).
+Prints one JSON line per variant. Run from the repository root:
+python bench/experiments/update_backends.py [--smoke]
+(~3 min; --smoke: 2 agents, a small replay memory, a few gradients, XLA's default flags only).
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ import sys
 import time
 from pathlib import Path
 
-from smoke import SMOKE, TRAIN
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # bench/, for smoke
 
-ROOT = Path(__file__).resolve().parents[1]
+from smoke import SMOKE, TRAIN  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
 K, BATCH, SIZES = 2 if SMOKE else 16, 256, (198, 50, 20, 10, 2)  # the paper's P2P actor on a theta_n = 3 observation
 STEPS = 2 if SMOKE else 100  # gradients per timed call
 FLAGS = ("", "--xla_cpu_use_thunk_runtime=false", "--xla_cpu_use_xnnpack=true", "--xla_cpu_use_onednn=true",

@@ -2,8 +2,8 @@
 training, an evaluation), split over the CPU cores as train() splits it; prints one JSON line. Every process
 compiles each shape once, unless AUTORL_NAV_XLA_CACHE=1 keeps the programs on disk.
 
-Run from the repository root: python bench/compile_times.py [task] [K]   (defaults p2p 16; about 30 s on 2 idle cores;
---smoke: 2 agents, a small replay memory)
+Run from the repository root: python bench/experiments/compile_times.py [task] [K]
+(defaults p2p 16; about 30 s on 2 idle cores; --smoke: 2 agents, a small replay memory)
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
 import jax  # noqa: E402
 

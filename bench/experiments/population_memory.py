@@ -2,7 +2,7 @@
 16 agents x 10^6 transitions) split over the CPU cores, against what replay_bytes says the replays take; prints one
 JSON line.
 
-Run from the repository root: python bench/population_memory.py [K] [transitions per agent] [replay dtype]
+Run from the repository root: python bench/experiments/population_memory.py [K] [transitions per agent] [replay dtype]
 (defaults 16 1000000 float32; 1-2 min on 2 CPU cores, most of it compiling; --smoke: 2 agents x 2000)
 """
 
@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
 import jax  # noqa: E402
 

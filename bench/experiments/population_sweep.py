@@ -2,8 +2,8 @@
 under a wall-clock budget; prints each agent's held-out success and collision curves.
 
 Usage (from the repository root):
-  python bench/population_sweep.py "[dict(actor_lr=3e-4, critic_lr=3e-4), dict(gamma=0.98)]" 12
-  python bench/population_sweep.py "[dict()]*3" 60 eval_every=25000 total_steps=150000 "critic_embed=()" \
+  python bench/experiments/population_sweep.py "[dict(actor_lr=3e-4, critic_lr=3e-4), dict(gamma=0.98)]" 12
+  python bench/experiments/population_sweep.py "[dict()]*3" 60 eval_every=25000 total_steps=150000 "critic_embed=()" \
       "critic_joint=(50,20,10,10)"
 The first argument is a Python list of make_hparams keyword dicts (one agent each; env fields such as reward
 or goal_min_dist go to make_params), the second the budget in minutes; then static TrainConfig overrides k=v.
@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

@@ -2,7 +2,8 @@
 replay memory, one advised (huge_pages.advise_huge_pages) and one not, trained by the same compiled chunk in
 alternating calls; prints one JSON line with ms per iteration of each and their ratio per pair.
 
-Run from the repository root: python bench/huge_pages.py [K] [PAIRS]   (defaults 16 and 12; ~3 min on 2 CPU cores;
+Run from the repository root: python bench/experiments/huge_pages.py [K] [PAIRS]
+(defaults 16 and 12; ~3 min on 2 CPU cores;
 K = 8 under `taskset -c 0` times one core; --smoke: 2 agents, a small replay memory, 1 pair of short calls)
 """
 
@@ -14,8 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from smoke import ARGS, SMOKE, TRAIN  # noqa: E402

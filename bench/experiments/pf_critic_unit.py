@@ -1,27 +1,32 @@
 """How alive the PF critic's 1-unit joint layer is at the end of a training run: the fraction of replay samples on
 which the unit is active (> 0), per agent, read from a run directory's checkpoint.
 
-python bench/pf_critic_unit.py RUN_DIR    # a run of `autorl-nav train --task pf` with the paper's critic [62, 1]
-python bench/pf_critic_unit.py --smoke    # a run of a few chunks, trained into a temporary folder first
+python bench/experiments/pf_critic_unit.py RUN_DIR  # a run of `autorl-nav train --task pf` with the critic [62, 1]
+python bench/experiments/pf_critic_unit.py --smoke  # a run of a few chunks, trained into a temporary folder first
 
 Prints one JSON line per agent.
 
-Where the unit is off, Q is constant and the actor gets no gradient (bench/README.md, "The PF critic")."""
+Where the unit is off, Q is constant and the actor gets no gradient (bench/experiments/README.md,
+"pf_critic_unit.py")."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
+from pathlib import Path
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
-from autorl_nav.policies.networks import mlp, obs_scale
-from autorl_nav.train.config import make_train_config
-from autorl_nav.train.replay import Replay, sample
-from smoke import HELP, TRAIN
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from autorl_nav.policies.networks import mlp, obs_scale  # noqa: E402
+from autorl_nav.train.config import make_train_config  # noqa: E402
+from autorl_nav.train.replay import Replay, sample  # noqa: E402
+from smoke import HELP, TRAIN  # noqa: E402
 
 SAMPLES = 8192
 

@@ -4,11 +4,11 @@ final actor fails: the fractions of evaluation episodes that succeed, collide or
 the median final and closest goal distance [m] and mean v [m/s] and |omega| [rad/s].
 
 Usage (from the repository root):
-  python bench/room_seeds.py 16 60000                                   # the test's recipe, 16 seeds
-  python bench/room_seeds.py 16 60000 "dict(target_noise=0.0)"          # a make_hparams variant
-  python bench/room_seeds.py 16 60000 "dict(n_step=1)"                  # one-step returns
-  python bench/room_seeds.py 16 200000 "dict()" 50000                   # evaluate every 50k steps
-  python bench/room_seeds.py --smoke                                    # 2 seeds, a few chunks, short evaluations
+  python bench/experiments/room_seeds.py 16 60000                       # the test's recipe, 16 seeds
+  python bench/experiments/room_seeds.py 16 60000 "dict(target_noise=0.0)"  # a make_hparams variant
+  python bench/experiments/room_seeds.py 16 60000 "dict(n_step=1)"      # one-step returns
+  python bench/experiments/room_seeds.py 16 200000 "dict()" 50000       # evaluate every 50k steps
+  python bench/experiments/room_seeds.py --smoke                        # 2 seeds, a few chunks, short evaluations
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402

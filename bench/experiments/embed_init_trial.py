@@ -3,7 +3,7 @@ draws it) or within +-1/sqrt(fan-in) (the DDPG paper bounds only the output laye
 of the default recipe in train_gdc3_wing with one of the two and prints one JSON line of held-out success and
 collision curves (100 episodes every 100k env steps).
 
-Run from the repository root: python bench/embed_init_trial.py small|fan_in [steps] [first seed] [buffer]
+Run from the repository root: python bench/experiments/embed_init_trial.py small|fan_in [steps] [first seed] [buffer]
 (defaults 500000 0 and TrainConfig's replay size, 10**6 since 2026-12-22; about 7 minutes on 2 idle cores;
 --smoke: the arm defaults to small, and 2 agents train a few chunks)
 """
@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[i]) for i in (2, 1)]  # the repository root, then bench/
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
