@@ -20,6 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+# What only a training run directory holds (train/run_dir.py writes it; eval/ refuses an --out that holds any of it)
+TRAINING_RUN_FILES = ("config.json", "checkpoint.json", "checkpoint.npz", "train.csv", "eval.csv")
+
 
 def pair_paths(path: str | Path) -> tuple[Path, Path, Path]:
     """(npz, json, prev-npz) paths of a pair given with or without a .npz/.json suffix."""

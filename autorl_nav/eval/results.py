@@ -21,11 +21,10 @@ import numpy as np
 
 from autorl_nav import __version__
 from autorl_nav.eval.result_rows import COLUMNS, ResultsError, check_block_rows, parse_rows, table_text
-from autorl_nav.files import file_sha256, provenance
+from autorl_nav.files import TRAINING_RUN_FILES, file_sha256, provenance
 
 FORMAT, FORMAT_VERSION = "autorl-nav-evaluation", 2
 UNHASHED_VERSION = 1  # blocks without content hashes: still reported, never resumed
-RUN_DIR_FILES = ("config.json", "checkpoint.json", "checkpoint.npz", "train.csv", "eval.csv")  # train/run_dir.py
 SEARCH_DIR_FILES = ("study.db", "trials.csv", "best_policy.json")  # an AutoRL search's own directory
 HASHED = (("policies", "policy", "policy"), ("buildings", "building", "map of building"))  # manifest, record, words
 HASH_OF = {"policy": "policy_sha256", "building": "map_sha256"}  # a block record's hash of its policy and map
@@ -66,7 +65,8 @@ def check_out(root: str | os.PathLike) -> None:
         raise ResultsError(f"{root}: {existing} is not writable; --out must name a directory this user can write")
     if not root.is_dir():
         return
-    for names, what in ((RUN_DIR_FILES, "a training run directory"), (SEARCH_DIR_FILES, "an AutoRL search directory")):
+    for names, what in ((TRAINING_RUN_FILES, "a training run directory"),
+                        (SEARCH_DIR_FILES, "an AutoRL search directory")):
         found = [n for n in names if (root / n).exists()]
         if found:
             raise ResultsError(f"{root}: {what} ({', '.join(found)}); its evaluation would mix into it: use a "

@@ -13,7 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from autorl_nav.files import replace_file
+from autorl_nav.files import TRAINING_RUN_FILES, replace_file
 from autorl_nav.policies.networks import obs_scale
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train.evaluate import EvalStats
@@ -22,8 +22,7 @@ TRAIN_COLUMNS = ("env_steps", "agent", "wall_s", "episodes", "train_success", "t
                  "actor_loss", "q_mean")
 EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
 BEST_POLICY = "agent_{}_best"  # policies/<name>: an agent's actor at its best held-out evaluation
-RUN_FILES = ("config.json", "checkpoint.json", "checkpoint.npz", "train.csv", "eval.csv", "summary.json", "policies",
-             "tb")  # any of them: the directory holds a run
+RUN_FILES = (*TRAINING_RUN_FILES, "summary.json", "policies", "tb")  # any of them: the directory holds a run
 CURVES = {"train.csv": TRAIN_COLUMNS, "eval.csv": EVAL_COLUMNS}
 STALE_TEMPS = tuple(f".{name}.*.tmp" for name in ("checkpoint.npz", "checkpoint.json", "config.json", "summary.json",
                                                  *CURVES)) + ("policies/.agent_*.tmp",)  # left by killed writes
