@@ -134,10 +134,9 @@ class ResultsDir:
         self._check_hashes(request.get("hashes", {}), request)
 
     def open(self, request: dict, skipped: dict[str, str]) -> dict:
-        """Start or resume: write the manifest of request (policies, cells, episodes, seed, hashes {"policies":
-        {label: sha256}, "buildings": {label: sha256}}, ...) and of the cells skipped ({cell id: why}), or, after
-        check_resume, add the new policies, cells and hashes to the stored one; returns the manifest."""
-        self.check_resume(request)
+        """Start or resume, once check_resume(request) has passed: write the manifest of request (policies, cells,
+        episodes, seed, hashes {"policies": {label: sha256}, "buildings": {label: sha256}}, ...) and of the cells
+        skipped ({cell id: why}), or add the new policies, cells and hashes to the stored one; returns the manifest."""
         if self.manifest_path.exists():
             m = self.manifest()
             for key in ("policies", "configs", "runs", "buildings"):
