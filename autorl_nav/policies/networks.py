@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from autorl_nav.env.config import EnvConfig
+from autorl_nav.policies.base import Policy
 
 Params = list  # [{"w": (n_in, n_out), "b": (n_out,)}, ...]
 
@@ -113,6 +114,14 @@ def critic_features_first(params: dict, obs_t: jax.Array, action_t: jax.Array) -
 def to_env_action(u: jax.Array, low: jax.Array, high: jax.Array) -> jax.Array:
     """Normalized action u in [-1, 1] -> (v [m/s], omega [rad/s]) within [low, high]."""
     return low + (u + 1.0) * 0.5 * (high - low)
+
+
+def actor_policy(layers: Params, scale: jax.Array, low: jax.Array, high: jax.Array, name: str) -> Policy:
+    """The deterministic actor as a Policy: scaled observation (obs_dim,) -> (v [m/s], omega [rad/s]) within
+    [low, high] (2,); no carry."""
+    scale, low, high = (jnp.asarray(a) for a in (scale, low, high))
+    act = lambda carry, obs, key: (to_env_action(actor_apply(layers, obs, scale), low, high), carry)
+    return Policy(name=name, init=lambda key: jnp.zeros(()), act=act)
 
 
 def mlp_flops(sizes: tuple[int, ...], batch: int) -> int:

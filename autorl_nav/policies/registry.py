@@ -19,7 +19,7 @@ from autorl_nav.policies.apf import apf_policy
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.dwa import dwa_policy
 from autorl_nav.policies.guided import prm_rl
-from autorl_nav.policies.networks import actor_apply, to_env_action
+from autorl_nav.policies.networks import actor_policy
 from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, PolicyFileError, load_policy, policy_file
 
 
@@ -45,10 +45,7 @@ def saved_policy(path: str | Path, name: str | None = None) -> tuple[EnvConfig, 
         raise PolicyFileError(f"{pair_paths(path)[0]}: the actor takes {actor.obs_dim} inputs, its config "
                               f"observes {cfg.obs_dim}")
     layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in actor.layers]
-    scale, low, high = (jnp.asarray(a) for a in (actor.obs_scale, actor.action_low, actor.action_high))
-
-    act = lambda carry, obs, key: (to_env_action(actor_apply(layers, obs, scale), low, high), carry)
-    return cfg, Policy(name=name or str(path), init=lambda key: jnp.zeros(()), act=act)
+    return cfg, actor_policy(layers, actor.obs_scale, actor.action_low, actor.action_high, name or str(path))
 
 
 def _bundled(name: str) -> Callable[[], tuple[EnvConfig, Policy]]:
