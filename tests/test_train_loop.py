@@ -1,4 +1,5 @@
-"""The training loop: run directory contents, resume after a crash equals an uninterrupted run, bad checkpoints."""
+"""The training loop: run directory contents, best policies, checkpoint spacing, bad checkpoints, devices (a
+resumed crash: test_train_outdir.py)."""
 
 import dataclasses
 import json
@@ -77,28 +78,6 @@ def test_best_policy_is_the_actor_of_the_best_evaluation(tmp_path, room_world, m
     assert load_policy(tmp_path / "policies" / "agent_1_best").meta["env_steps"] == 480
     summary = json.loads((tmp_path / "summary.json").read_text())["best_eval"]
     assert summary["env_steps"] == [320, 480] and summary["objective"] == pytest.approx([0.5, 0.1])
-
-
-def test_resume_after_a_crash_equals_an_uninterrupted_run(tmp_path, room_world, monkeypatch):
-    full = _run(tmp_path / "full", room_world)
-    real_chunk, calls = loop._chunk, []
-
-    def crashing(*args):
-        calls.append(1)
-        if len(calls) == 5:  # 80 steps a chunk: after the checkpoint at 320 steps, before the end
-            raise KeyboardInterrupt
-        return real_chunk(*args)
-
-    monkeypatch.setattr(loop, "_chunk", crashing)
-    with pytest.raises(KeyboardInterrupt):
-        _run(tmp_path / "cut", room_world)
-    monkeypatch.setattr(loop, "_chunk", real_chunk)
-    resumed = _run(tmp_path / "cut", room_world, resume=True)
-    assert resumed.eval_steps.tolist() == full.eval_steps.tolist()
-    for a, b in zip(jax.tree.leaves(full.state.actor), jax.tree.leaves(resumed.state.actor)):
-        assert np.array_equal(np.asarray(a), np.asarray(b))
-    rows = (tmp_path / "cut" / "eval.csv").read_text().strip().splitlines()
-    assert len(rows) == 1 + 3 * 2  # no duplicated evaluation rows
 
 
 def test_checkpoints_can_be_spaced_out_in_time_and_the_last_one_is_always_written(tmp_path, room_world, monkeypatch):

@@ -1,11 +1,12 @@
 """The run directory train() writes: a directory holding a run is never overwritten without resume, a resume is
-validated before anything is written, learning curves are cut back to the checkpoint, stale temp files go, and
-a budget that never reaches learning_starts is warned about."""
+validated before anything is written, a killed run resumes to the uninterrupted one, learning curves are cut back to
+the checkpoint, stale temp files go, and a budget that never reaches learning_starts is warned about."""
 
 import dataclasses
 import json
 import re
 import shutil
+import warnings
 
 import jax
 import numpy as np
@@ -91,13 +92,14 @@ def test_a_resume_without_checkpoint_of_another_config_is_refused(finished, tmp_
     assert _snapshot(run) == before
 
 
-def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start_without_duplicated_rows(
-        finished, tmp_path, room_world, monkeypatch):
+@pytest.mark.parametrize("killed_at, checkpoint", [(2, 0), (3, 160)], ids=["before-a-checkpoint", "after-one"])
+def test_a_killed_run_resumes_to_the_uninterrupted_run_without_duplicated_rows(
+        finished, tmp_path, room_world, monkeypatch, killed_at, checkpoint):
     real_chunk, calls = loop._chunk, []
 
-    def killed(*args):  # the second chunk ends at the first evaluation: killed with one chunk logged
+    def killed(*args):  # 80 steps a chunk, checkpoints at 160 and 320: killed with killed_at - 1 chunks logged
         calls.append(1)
-        if len(calls) == 2:
+        if len(calls) == killed_at:
             raise KeyboardInterrupt
         return real_chunk(*args)
 
@@ -105,14 +107,22 @@ def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start_without
     with pytest.raises(KeyboardInterrupt):
         _run(tmp_path / "cut", room_world)
     monkeypatch.setattr(loop, "_chunk", real_chunk)
-    assert _csv_steps(tmp_path / "cut" / "train.csv") == [(80, 0), (80, 1)]
-    assert not (tmp_path / "cut" / "checkpoint.json").exists()
-    with pytest.warns(RunDirWarning, match="no checkpoint.*starting over"):
-        resumed = _run(tmp_path / "cut", room_world, resume=True)
-    assert resumed.eval_steps.tolist() == [160, 320]
+    logged = [(steps, agent) for steps in range(80, 80 * killed_at, 80) for agent in (0, 1)]
+    assert _csv_steps(tmp_path / "cut" / "train.csv") == logged
+    assert (tmp_path / "cut" / "checkpoint.json").exists() == (checkpoint > 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RunDirWarning)  # only a run without a checkpoint starts over
+        if checkpoint:
+            resumed = _run(tmp_path / "cut", room_world, resume=True)
+        else:
+            with pytest.warns(RunDirWarning, match="no checkpoint.*starting over"):
+                resumed = _run(tmp_path / "cut", room_world, resume=True)
+    assert resumed.eval_steps.tolist() == finished[1].eval_steps.tolist() == [160, 320]
+    for a, b in zip(jax.tree.leaves(finished[1].state.actor), jax.tree.leaves(resumed.state.actor)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
     assert _csv_steps(tmp_path / "cut" / "train.csv") == _csv_steps(finished[0] / "train.csv")  # each step once
     assert _csv_steps(tmp_path / "cut" / "eval.csv") == [(160, 0), (160, 1), (320, 0), (320, 1)]
-    assert _tb_purge_steps(tmp_path / "cut") == [1]  # TensorBoard hides the killed run's events at 80 steps
+    assert _tb_purge_steps(tmp_path / "cut") == [checkpoint + 1]  # TensorBoard hides the killed run's later events
 
 
 def _tb_purge_steps(root):
