@@ -13,8 +13,8 @@ from tqdm import tqdm
 from autorl_nav.env.config import eval_params, make_config, make_params
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.world_cache import get_world
-from autorl_nav.eval.plots import plot_trajectories
 from autorl_nav.eval.rollout import rollout
+from autorl_nav.plots import episodes_in_map_coordinates, map_coordinates, plot_trajectories
 from autorl_nav.policies.scripted import random_policy, straight_to_goal
 from autorl_nav.sim.maps import load_map
 
@@ -45,22 +45,15 @@ def run_demo(map_name: str, task: str, episodes: int, seed: int, out_dir: Path, 
             "mean_steps": float(tr.length.mean()),
         }
         drawn[policy.name] = [
-            {"poses": _shifted(tr.poses[i, : tr.length[i] + 1], shift), "goal": _shifted(scenarios.goal[i], shift),
-             "success": tr.success[i],
-             "path": _shifted(scenarios.path[i, : int(scenarios.path_len[i])], shift) if task == "pf" else None}
+            {"poses": tr.poses[i, : tr.length[i] + 1], "goal": scenarios.goal[i], "success": tr.success[i],
+             "path": scenarios.path[i, : int(scenarios.path_len[i])] if task == "pf" else None}
             for i in range(episodes)
         ]
     occupied = np.asarray(world.sector_dist[0]) == 255
-    figs = plot_trajectories(occupied, float(world.resolution), tuple(_shifted(world.origin, shift)), drawn,
-                             out_dir / "trajectories", title=f"{task.upper()} in {map_name}: {episodes} evaluation episodes")
+    figs = plot_trajectories(occupied, float(world.resolution), tuple(map_coordinates(world.origin, shift)),
+                             episodes_in_map_coordinates(drawn, shift), out_dir / "trajectories",
+                             title=f"{task.upper()} in {map_name}: {episodes} evaluation episodes")
     summary["figures"] = [str(p) for p in figs]
     summary["wall_s"] = round(time.perf_counter() - t0, 2)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
-
-
-def _shifted(xy, shift: np.ndarray) -> np.ndarray:
-    """(..., 2 or 3) float64 points or poses with shift (2,) [m] added to x and y (a heading is kept)."""
-    out = np.array(xy, np.float64)
-    out[..., :2] += shift
-    return out

@@ -13,10 +13,10 @@ from typing import NamedTuple
 import numpy as np
 
 from autorl_nav.eval.cells import NOISE_LEVELS
-from autorl_nav.eval.plots import COLORS, _save, plot_trajectories, plt
 from autorl_nav.eval.result_rows import row_cell_id
 from autorl_nav.eval.results import UNHASHED_VERSION, ResultsDir
 from autorl_nav.eval.stats import wilson
+from autorl_nav.plots import COLORS, episodes_in_map_coordinates, plot_trajectories, plt, save_figure
 from autorl_nav.sim.maps import load_map
 
 TASK_NAME = {"p2p": "P2P", "pf": "PF"}
@@ -68,7 +68,7 @@ def _finish(fig, title: str, name: str, out: Path, ax=None) -> Figure:
     """Title the figure (or its one axis), save out/name.png and .svg, and describe it."""
     (ax.set_title if ax is not None else fig.suptitle)(title)
     fig.tight_layout()
-    _save(fig, out / name)
+    save_figure(fig, out / name)
     return Figure(name, title)
 
 
@@ -152,13 +152,13 @@ def sample_trajectories(results: ResultsDir, sel: list[dict], task: str, out: Pa
     for policy in _policies(mine)[:2]:
         stored = np.load(results.trajectory_path(policy, cell))
         outcome = {r["episode"]: r["outcome"] for r in mine if r["policy"] == policy}
-        poses = stored["poses"] + np.pad(shift, (0, stored["poses"].shape[-1] - 2))
-        episodes[policy] = [{"poses": poses[i, : stored["lengths"][i] + 1], "path": stored[f"path_{i}"] + shift,
-                             "goal": stored[f"path_{i}"][-1] + shift, "success": outcome[i] == "success"}
+        episodes[policy] = [{"poses": stored["poses"][i, : stored["lengths"][i] + 1], "path": stored[f"path_{i}"],
+                             "goal": stored[f"path_{i}"][-1], "success": outcome[i] == "success"}
                             for i in range(len(stored["lengths"]))]
     guide = "guidance path" if task == "pf" else "roadmap shortest path"
     title = f"{TASK_NAME[task]} sample episodes in {label} (dotted: {guide})"
-    plot_trajectories(occ.occupied, occ.resolution, occ.origin[:2], episodes, out / f"trajectories_{task}", title)
+    plot_trajectories(occ.occupied, occ.resolution, occ.origin[:2], episodes_in_map_coordinates(episodes, shift),
+                      out / f"trajectories_{task}", title)
     return Figure(f"trajectories_{task}", title)
 
 

@@ -101,7 +101,7 @@ def write_trials_table(storage, prefix: str, path: Path) -> list[dict]:
 
 def write_outputs(storage, prefix: str, out: Path, phase2_objective: str) -> None:
     """trials.csv, best_curves.json and the search figures (PNG + SVG) in out."""
-    from autorl_nav.eval.plots import plot_best_curves, plot_search
+    from autorl_nav.plots import plot_best_curves, plot_search
 
     write_trials_table(storage, prefix, out / "trials.csv")
     labels = {1: "true objective", 2: "true objective" if phase2_objective == "true" else "shaped return"}

@@ -247,7 +247,7 @@ class RunDir:
 
     def finish(self, result) -> None:
         """Save each agent's final actor (NumPy-loadable), summary.json and the learning-curve figure."""
-        from autorl_nav.eval.plots import plot_learning_curves
+        from autorl_nav.plots import plot_learning_curves
 
         policies = [str(self.save_actor(f"agent_{i}", result.state.actor, i, {"failed": bool(result.failed[i])}))
                     for i in range(self.k)]

@@ -1,4 +1,5 @@
-"""Figures from result data (matplotlib, PNG and SVG); imports nothing from training."""
+"""Figures from result files and arrays (matplotlib on the Agg backend, PNG and SVG) for training, search,
+evaluation and the demo; imports NumPy and matplotlib only, nothing of the package."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402  (public: pyplot on the Agg backend, for figures drawn elsewhere)
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -39,7 +40,23 @@ def plot_trajectories(occupied: np.ndarray, resolution: float, origin: tuple[flo
     ax.legend(loc="upper right", fontsize=9)
     ax.set_aspect("equal")
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
+
+
+def map_coordinates(xy, shift) -> np.ndarray:
+    """(..., 2 or 3) map-local points or poses [m] in map coordinates, float64: shift (2,) [m], the map's origin
+    (x, y), added to x and y (a heading is kept)."""
+    out = np.array(xy, np.float64)
+    out[..., :2] += shift
+    return out
+
+
+def episodes_in_map_coordinates(episodes: dict[str, list[dict]], shift) -> dict[str, list[dict]]:
+    """plot_trajectories' episodes with their map-local poses, goal and path (None kept) in map coordinates."""
+    def moved(e: dict) -> dict:
+        return {**e, **{k: map_coordinates(e[k], shift) for k in ("poses", "goal", "path") if e.get(k) is not None}}
+
+    return {name: [moved(e) for e in eps] for name, eps in episodes.items()}
 
 
 def plot_learning_curves(eval_csv: Path, out: Path, metrics: tuple[str, ...] = ("objective", "shaped_return")) -> list[Path]:
@@ -65,10 +82,10 @@ def plot_learning_curves(eval_csv: Path, out: Path, metrics: tuple[str, ...] = (
         ax.legend()
     fig.suptitle("held-out evaluation")
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
-def _save(fig, out: Path) -> list[Path]:
+def save_figure(fig, out: Path) -> list[Path]:
     """Save a figure as out.png and out.svg and close it."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -123,7 +140,7 @@ def plot_search(trials_csv: Path, out: Path, phase_labels: dict[int, str]) -> li
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def _plot_judged(ax, rows: list[dict], true_objective: bool) -> None:
@@ -159,4 +176,4 @@ def plot_best_curves(curves_json: Path, out: Path, metrics: tuple[str, ...] = ("
         ax.legend(fontsize=8)
     fig.suptitle("each phase's winner (or best trial so far), held-out evaluation")
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
