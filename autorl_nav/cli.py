@@ -30,9 +30,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     import jax
 
-    from autorl_nav.train.config import (make_hparams, make_train_config, no_learning_warning, one_unit_warning,
-                                         parse_widths, stack_hparams)
+    from autorl_nav.train.config import make_hparams, make_train_config, no_learning_warning, stack_hparams
     from autorl_nav.train.loop import train
+    from autorl_nav.train.widths import one_unit_warning, parse_widths
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
@@ -41,12 +41,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.checkpoint_minutes < 0:
         print(f"autorl-nav: error: --checkpoint-minutes must be >= 0, got {args.checkpoint_minutes}", file=sys.stderr)
         return 2
-    cfg = make_train_config(args.task, args.preset, map=args.map, total_steps=args.steps, n_envs=args.n_envs,
-                            eval_every=args.eval_every, eval_episodes=args.eval_episodes, buffer_size=args.buffer_size,
+    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), map=args.map, total_steps=args.steps,
+                            n_envs=args.n_envs, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                            buffer_size=args.buffer_size,
                             replay_dtype=args.replay_dtype, update_backend=args.backend, bias_init=args.bias_init,
                             learning_starts=args.learning_starts,
-                            **({} if args.n_step is None else {"n_step": args.n_step}), **parse_widths(args.widths))
-    _warn(one_unit_warning(cfg))
+                            **({} if args.n_step is None else {"n_step": args.n_step}))
+    _warn(one_unit_warning(cfg.widths))
     _warn(no_learning_warning(cfg))
     hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
@@ -89,14 +90,14 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from autorl_nav.search.storage import keeps_trials, masked
     from autorl_nav.search.presets import get_preset
     from autorl_nav.search.spaces import parse_range
-    from autorl_nav.train.config import make_train_config, one_unit_warning, parse_widths
+    from autorl_nav.train.widths import PAPER_WIDTHS, one_unit_warning, parse_widths
 
     out = Path(args.out or f"runs/search_{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
-    widths = parse_widths(args.widths) or None  # all three layer fields, or the task's defaults
-    _warn(one_unit_warning(make_train_config(args.task, **(widths or {}))))
+    widths = parse_widths(args.widths)  # None: the task's paper widths
+    _warn(one_unit_warning(widths or PAPER_WIDTHS[args.task]))
     overrides = {k: getattr(args, k) for k in ("steps", "generation", "halving", "rungs", "reeval_seeds")
                  if getattr(args, k) is not None}
     if args.trials is not None:
@@ -183,9 +184,9 @@ def _cmd_policies(args: argparse.Namespace) -> int:
 def _cmd_bc(args: argparse.Namespace) -> int:
     """Clone APF on a building into the P2P actor's network (policies/bc.py) and print its file and report."""
     from autorl_nav.policies.bc import clone_apf
-    from autorl_nav.train.config import make_train_config
+    from autorl_nav.train.widths import PAPER_WIDTHS
 
-    widths = make_train_config("p2p").actor_widths  # the paper's P2P actor; policies/ does not import train/
+    widths = PAPER_WIDTHS["p2p"].actor_widths  # the paper's P2P actor; policies/ does not import train/
     path, report = clone_apf(args.map, args.out, args.transitions, args.test, args.seed, args.epochs, widths=widths)
     print(json.dumps({"policy": str(path), **report._asdict()}))
     return 0

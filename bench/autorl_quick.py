@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 from autorl_nav.search.autorl import Search, SearchSettings  # noqa: E402
 from autorl_nav.search.executors import LocalExecutor  # noqa: E402
 from autorl_nav.search.presets import get_preset  # noqa: E402
-from autorl_nav.train.config import parse_widths  # noqa: E402
+from autorl_nav.train.widths import parse_widths  # noqa: E402
 from smoke import HELP, TRAIN  # noqa: E402
 
 # the tiny search of --smoke: one generation of reward trials, the seeded width trial, short evaluations
@@ -62,7 +62,7 @@ def main() -> None:
 def run(args, out: Path, preset) -> dict:
     """Search into out with the command line's settings and the given preset; print and return its JSON line."""
     settings = SearchSettings(task=args.task, map=args.map, preset=preset, out_dir=str(out), seed=args.seed,
-                              widths=parse_widths(args.widths) or None)
+                              widths=parse_widths(args.widths))
     executor = LocalExecutor(args.workers)
     try:
         summary = Search(settings).run(executor)

@@ -29,7 +29,8 @@ import numpy as np  # noqa: E402
 
 from autorl_nav.env.config import eval_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
-from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, parse_widths, stack_hparams  # noqa: E402
+from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.widths import NetworkWidths, parse_widths  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train, worlds  # noqa: E402
@@ -47,11 +48,11 @@ def first_time(points: list[tuple[float, int, float]], target: float):
     return next(((w, s) for w, s, v in points if v >= target), None)
 
 
-def widths_suffix(widths: dict | None) -> str:
+def widths_suffix(widths: NetworkWidths | None) -> str:
     """'-A0xA1xA2-E0xE1-J0xJ1' of non-default widths, '' for the paper's."""
     if not widths:
         return ""
-    return "-" + "-".join("x".join(map(str, widths[k])) for k in ("actor_widths", "critic_embed", "critic_joint"))
+    return "-" + widths.text().replace(",", "x").replace("/", "-")
 
 
 def defaults_suffix(n_step: int, buffer_size: int) -> str:
@@ -61,17 +62,17 @@ def defaults_suffix(n_step: int, buffer_size: int) -> str:
 
 
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
-             widths: dict | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
+             widths: NetworkWidths | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
              buffer_size: int = TrainConfig.buffer_size, checkpoint_every_s: float | None = 600.0) -> list[dict]:
     """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
     seeds). Wall-clock is that of the whole population, checkpoint writes included (checkpoint_every_s as
     train()'s; the runs until 2026-12-22 afternoon wrote one, replay memories included, at every evaluation)."""
-    cfgs = {make_train_config("p2p", p, **{**dict(map=MAP, total_steps=eval_every if SMOKE else 10**9,
+    cfgs = {make_train_config("p2p", p, widths, **{**dict(map=MAP, total_steps=eval_every if SMOKE else 10**9,
                                                   eval_every=eval_every, eval_episodes=EVAL_EPISODES,
                                                   update_backend=backend, n_step=n_step, buffer_size=buffer_size),
-                                           **SMOKE_TRAIN, **(widths or {})})
+                                           **SMOKE_TRAIN})
             for p in presets}
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
@@ -121,7 +122,7 @@ def sb3_success(model, cfg, params, world, scenarios, steps: int) -> dict:
             "saturated_steps": round(saturated / max(active, 1), 3)}
 
 
-def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step: int = TrainConfig.n_step,
+def run_sb3(minutes: float, eval_every: int, widths: NetworkWidths | None = None, n_step: int = TrainConfig.n_step,
             seed: int = 0, threads: int = 2, nets: str = "ours", n_envs: int | None = None,
             preact_penalty: bool = False, buffer_size: int = TrainConfig.buffer_size) -> dict:
     """SB3 DDPG set up as ours (bench/sb3_ddpg.py: nets "ours" or "stock", n_envs default ours, optionally our
@@ -133,8 +134,8 @@ def run_sb3(minutes: float, eval_every: int, widths: dict | None = None, n_step:
     from sb3_ddpg import sb3_ddpg
 
     torch.set_num_threads(threads)
-    cfg = make_train_config("p2p", **{**dict(map=MAP, eval_episodes=EVAL_EPISODES, n_step=n_step,
-                                             buffer_size=buffer_size), **SMOKE_TRAIN, **(widths or {})})
+    cfg = make_train_config("p2p", widths=widths, **{**dict(map=MAP, eval_episodes=EVAL_EPISODES, n_step=n_step,
+                                                           buffer_size=buffer_size), **SMOKE_TRAIN})
     hp = make_hparams("p2p")  # our defaults (SB3 uses one learning rate for both nets and has no tanh-input penalty)
     params = hp.env
     world, eval_world = worlds(cfg)

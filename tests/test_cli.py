@@ -102,12 +102,13 @@ def test_train_refuses_malformed_widths_before_training(widths, tmp_path, capsys
 
 
 def test_a_one_unit_critic_layer_is_warned_about_with_widths_that_drop_it(tmp_path, capsys):
-    from autorl_nav.train.config import make_train_config, one_unit_warning, parse_widths
+    from autorl_nav.train.config import make_train_config
+    from autorl_nav.train.widths import one_unit_warning, parse_widths
 
-    message = one_unit_warning(make_train_config("pf"))  # the paper's PF critic: [522, 41] + [62, 1]
+    message = one_unit_warning(make_train_config("pf").widths)  # the paper's PF critic: [522, 41] + [62, 1]
     fix = message.split("--widths ")[1].split()[0]
-    assert fix == "323,47,560/522,41/62" and one_unit_warning(make_train_config("pf", **parse_widths(fix))) is None
-    assert one_unit_warning(make_train_config("p2p")) is None
+    assert fix == "323,47,560/522,41/62" and one_unit_warning(parse_widths(fix)) is None
+    assert one_unit_warning(make_train_config("p2p").widths) is None
     # the search warns too, before it refuses an inverted range without training
     assert main(["search", "--task", "pf", "--range", "reward.goal=5:1", "--out", str(tmp_path / "s")]) == 2
     assert "one ReLU unit" in capsys.readouterr().err and not (tmp_path / "s").exists()

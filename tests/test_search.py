@@ -30,7 +30,8 @@ from autorl_nav.search.presets import get_preset, trial_setup
 from autorl_nav.search.spaces import SearchSpaceError, distributions, search_spaces, seeded_point
 from autorl_nav.search.storage import StorageError, open_study
 from autorl_nav.search.trials import trial_keys
-from autorl_nav.train.config import PAPER_WIDTHS, make_hparams
+from autorl_nav.train.config import make_hparams
+from autorl_nav.train.widths import PAPER_WIDTHS, NetworkWidths
 from tests import search_job
 from tests.search_runs import ROOT, cli, search, trials
 
@@ -51,11 +52,12 @@ def test_every_range_holds_the_paper_and_the_hand_tuned_values(task):
 def test_the_seeded_trials_are_the_hand_tuned_reward_and_the_default_widths(task):
     spaces = search_spaces(task)
     preset = get_preset("quick")
-    cfg, hp = trial_setup(task, "train_gdc3_wing", preset, seeded_point(spaces[1]), seeded_point(spaces[2]))
+    cfg, hp = trial_setup(task, "train_gdc3_wing", preset, seeded_point(spaces[1]),
+                          NetworkWidths.from_params(seeded_point(spaces[2])))
     assert np.allclose(np.asarray(hp.env.reward), HAND_TUNED[task]["reward"])
     assert np.allclose(np.asarray(hp.actor_lr), np.asarray(make_hparams(task).actor_lr))
     assert cfg.env.history == HAND_TUNED[task]["history"]
-    for field, widths in PAPER_WIDTHS[task].items():
+    for field, widths in dataclasses.asdict(PAPER_WIDTHS[task]).items():
         assert getattr(cfg, field) == widths
     assert cfg.total_steps == preset.steps and cfg.eval_episodes == preset.eval_episodes
     assert len(PAPER[task]["reward"]) == len(reward_terms(task))
@@ -64,7 +66,7 @@ def test_the_seeded_trials_are_the_hand_tuned_reward_and_the_default_widths(task
 def test_given_networks_train_phase_1_and_set_phase_2s_layers_and_trial_0(tmp_path):
     """--widths with PF's critic joined by one layer ([62]): phase 1 trains that network, phase 2 searches one
     width per layer of it (no critic_joint.1) and its trial 0 is that network; the study's identity tells it apart."""
-    widths = {**PAPER_WIDTHS["pf"], "critic_joint": (62,)}
+    widths = dataclasses.replace(PAPER_WIDTHS["pf"], critic_joint=(62,))
     given = Search(search_job.settings(str(tmp_path / "a"), "room.yaml", task="pf", ranges={}, widths=widths),
                    progress=False)
     default = Search(search_job.settings(str(tmp_path / "b"), "room.yaml", task="pf", ranges={}), progress=False)
@@ -73,7 +75,7 @@ def test_given_networks_train_phase_1_and_set_phase_2s_layers_and_trial_0(tmp_pa
     assert "critic_joint.1" in [p.name for p in default.spaces[2]]
     phase1 = given.setup(1, seeded_point(given.spaces[1]), None)[0]
     phase2 = given.setup(2, seeded_point(given.spaces[2]), seeded_point(given.spaces[1]))[0]
-    for field, w in widths.items():
+    for field, w in dataclasses.asdict(widths).items():
         assert getattr(phase1, field) == getattr(phase2, field) == w, field
     assert default.setup(1, seeded_point(default.spaces[1]), None)[0].critic_joint == (62, 1)
     assert given.identity(1, None) != default.identity(1, None)

@@ -20,14 +20,14 @@ from tqdm import tqdm
 from autorl_nav.search.presets import PHASE2_OBJECTIVES, SearchPreset, hparams_to_numpy, trial_setup
 from autorl_nav.search.report import (best_trial, copy_policy, export_best, phase_studies, replace_text,
                                       write_outputs)
-from autorl_nav.search.spaces import (WIDTH_FIELDS, distributions, search_spaces, seeded_point, space_doc,
-                                      width_values)
+from autorl_nav.search.spaces import distributions, search_spaces, seeded_point, space_doc
 from autorl_nav.search.storage import (check_storage_url, check_writable, default_url, masked, open_storage,
                                        open_study, stores_study)
 from autorl_nav.search.halving import FINISHED, plan, replan, run_generation, steps_trained
 from autorl_nav.search.judging import name_winner, steps_judging
 from autorl_nav.search.trials import PopulationJob, drop_checkpoint, failed_outcomes, run_population, steps_done
-from autorl_nav.train.config import UPDATE_BACKENDS, TrainConfig, stack_hparams
+from autorl_nav.train.config import UPDATE_BACKENDS, stack_hparams
+from autorl_nav.train.widths import NetworkWidths
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 
@@ -47,7 +47,7 @@ class SearchSettings:
     phase2_objective: str = "return"  # "return": shaped return as in the paper; "true": the true objective
     backend: str = "jax"  # DDPG update backend
     resume: bool = False
-    widths: dict | None = None  # {every WIDTH_FIELDS field: tuple}: phase 1's networks (None: the task's)
+    widths: NetworkWidths | None = None  # phase 1's networks and phase 2's trial 0 (None: the task's paper widths)
     ephemeral_storage: bool = False  # a storage in memory is meant: its trials are lost at the end, never resumed
 
     def __post_init__(self) -> None:
@@ -58,10 +58,6 @@ class SearchSettings:
             raise ValueError(f"backend must be one of {UPDATE_BACKENDS}, got {self.backend!r}")
         if self.backend == "torch" and importlib.util.find_spec("torch") is None:  # else every trial would fail
             raise ValueError("--backend torch needs PyTorch: pip install 'autorl-nav[torch]' (the CPU build)")
-        if self.widths is not None:
-            if missing := sorted(set(WIDTH_FIELDS) - set(self.widths)):
-                raise ValueError(f"SearchSettings.widths lacks {missing}; give every one of {WIDTH_FIELDS}")
-            TrainConfig(**self.widths)  # ValueError naming the layer field if a network cannot be built
 
     @property
     def storage_url(self) -> str:
@@ -134,15 +130,16 @@ class Search:
         (JUDGING) is left out: a finished phase can be judged again with more seeds or episodes."""
         s = self.s
         preset = {k: v for k, v in asdict(s.preset).items() if k not in JUDGING}
-        widths = {"widths": s.widths} if s.widths else {}  # (a study stored before --widths has no such key)
+        widths = {"widths": asdict(s.widths)} if s.widths else {}  # (a study stored before --widths has no such key)
         return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": preset, "seed": s.seed,
                                       "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
                                       "phase2_objective": s.phase2_objective, "backend": s.backend, **widths}))
 
     def setup(self, phase: int, params: dict, reward: dict | None, steps: int | None = None):
-        """(TrainConfig, Hparams) of a trial of this phase, trained for `steps` (default: the preset's)."""
-        base = width_values(self.s.widths) if self.s.widths else None
-        reward_values, widths = (params, base) if phase == 1 else (reward, params)
+        """(TrainConfig, Hparams) of a trial of this phase, trained for `steps` (default: the preset's): phase 1's
+        params are its reward, phase 2's its networks."""
+        reward_values, widths = ((params, self.s.widths) if phase == 1
+                                 else (reward, NetworkWidths.from_params(params)))
         return trial_setup(self.s.task, self.s.map, self.s.preset, reward_values, widths, self.s.backend, steps)
 
     def score(self, phase: int, outcome: dict) -> float:

@@ -10,7 +10,7 @@ import numpy as np
 
 from autorl_nav.env.config import reward_terms
 from autorl_nav.train.config import Hparams, TrainConfig, make_hparams, make_train_config
-from autorl_nav.search.spaces import WIDTH_FIELDS
+from autorl_nav.train.widths import NetworkWidths
 
 PHASE2_OBJECTIVES = ("return", "true")
 
@@ -92,24 +92,17 @@ def reward_overrides(task: str, values: dict) -> tuple[dict, dict]:
     return static, params
 
 
-def width_overrides(values: dict) -> dict:
-    """Phase-2 values {'actor_widths.0': w, ...} -> TrainConfig width fields (as many layers as values)."""
-    layers = {field: sorted(int(k.split(".")[1]) for k in values if k.split(".")[0] == field) for field in WIDTH_FIELDS}
-    return {field: tuple(int(values[f"{field}.{i}"]) for i in idx) for field, idx in layers.items()}
-
-
-def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: dict | None = None,
+def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: NetworkWidths | None = None,
                 backend: str = "jax", steps: int | None = None) -> tuple[TrainConfig, Hparams]:
-    """(TrainConfig, Hparams) of one trial: phase-1 values `reward`, phase-2 values `widths` (None: the defaults),
-    trained for `steps` (None: the preset's). Only total_steps depends on `steps`, so a shorter run is exactly the
-    start of the full one."""
+    """(TrainConfig, Hparams) of one trial: phase-1 values `reward`, networks `widths` (None: the task's paper
+    widths), trained for `steps` (None: the preset's). Only total_steps depends on `steps`, so a shorter run is
+    exactly the start of the full one."""
     static, params = reward_overrides(task, reward)
-    cfg = make_train_config(task, "default", map=map_, total_steps=steps or preset.steps, n_envs=preset.n_envs,
-                            buffer_size=preset.buffer_size, eval_every=preset.eval_every,
+    cfg = make_train_config(task, "default", widths, map=map_, total_steps=steps or preset.steps,
+                            n_envs=preset.n_envs, buffer_size=preset.buffer_size, eval_every=preset.eval_every,
                             eval_episodes=preset.eval_episodes, eval_max_steps=preset.eval_max_steps,
                             update_backend=backend,
-                            learning_starts=min(5_000, preset.steps // 4), env_overrides=static,
-                            **(width_overrides(widths) if widths else {}))
+                            learning_starts=min(5_000, preset.steps // 4), env_overrides=static)
     return cfg, make_hparams(task, "default", **params)
 
 

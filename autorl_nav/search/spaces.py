@@ -11,10 +11,9 @@ from dataclasses import dataclass
 from optuna.distributions import BaseDistribution, FloatDistribution, IntDistribution
 
 from autorl_nav.env.config import HAND_TUNED, PAPER, reward_terms
-from autorl_nav.train.config import PAPER_WIDTHS
+from autorl_nav.train.widths import PAPER_WIDTHS, NetworkWidths
 
 PHASES = (1, 2)
-WIDTH_FIELDS = ("actor_widths", "critic_embed", "critic_joint")  # TrainConfig fields phase 2 searches
 
 
 class SearchSpaceError(ValueError):
@@ -108,28 +107,18 @@ def reward_space(task: str) -> list[Param]:
     return space
 
 
-def width_space(task: str, widths: dict | None = None) -> list[Param]:
-    """Phase 2: one width per layer of the phase-1 networks `widths` ({field: tuple}; None: the task's paper
-    widths, 3 actor, 2 critic embedding and 2 critic joint layers), named 'actor_widths.0', ...; those networks are
-    trial 0."""
+def width_space(task: str, widths: NetworkWidths | None = None) -> list[Param]:
+    """Phase 2: one width per layer of the phase-1 networks `widths` (None: the task's paper widths, 3 actor,
+    2 critic embedding and 2 critic joint layers), named as NetworkWidths.params names them ('actor_widths.0', ...);
+    those networks are trial 0 (a trial's parameters become its networks by NetworkWidths.from_params)."""
     lo, hi = WIDTH_RANGE[task]
-    base = widths or PAPER_WIDTHS[task]
-    space = []
-    for field in WIDTH_FIELDS:
-        for i, w in enumerate(base[field]):
-            paper = PAPER_WIDTHS[task][field]
-            space.append(Param(f"{field}.{i}", lo, hi, True, paper[i] if i < len(paper) else w, w, 1,
-                               f"{field} layer {i} width [units]"))
-    return space
-
-
-def width_values(widths: dict) -> dict[str, int]:
-    """{field: tuple of widths} -> phase-2 values {'actor_widths.0': w, ...} (the inverse of presets.width_overrides)."""
-    return {f"{field}.{i}": int(w) for field in WIDTH_FIELDS for i, w in enumerate(widths[field])}
+    paper = PAPER_WIDTHS[task].params()
+    return [Param(name, lo, hi, True, paper.get(name, w), w, 1, f"{name.replace('.', ' layer ')} width [units]")
+            for name, w in (widths or PAPER_WIDTHS[task]).params().items()]
 
 
 def search_spaces(task: str, ranges: dict[str, tuple[float, float]] | None = None,
-                  widths: dict | None = None) -> dict[int, list[Param]]:
+                  widths: NetworkWidths | None = None) -> dict[int, list[Param]]:
     """{phase: space} with user range overrides {name: (low, high)} and phase-1 networks `widths` (None: the task's);
     SearchSpaceError on an unknown or bad range."""
     spaces = {1: reward_space(task), 2: width_space(task, widths)}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import NamedTuple
 
 import jax
@@ -11,11 +11,8 @@ import jax.numpy as jnp
 from autorl_nav.env.config import EnvConfig, EnvParams, make_config, make_params
 from autorl_nav.policies.networks import BIAS_INITS
 from autorl_nav.train.replay import frame_offsets_fit
+from autorl_nav.train.widths import PAPER_WIDTHS, NetworkWidths
 
-PAPER_WIDTHS = {
-    "p2p": dict(actor_widths=(50, 20, 10), critic_embed=(50, 20), critic_joint=(10, 10)),
-    "pf": dict(actor_widths=(323, 47, 560), critic_embed=(522, 41), critic_joint=(62, 1)),
-}
 UPDATE_BACKENDS = ("jax", "torch")
 REPLAY_DTYPES = ("float16", "float32")
 
@@ -26,7 +23,7 @@ class TrainConfig:
 
     env: EnvConfig = field(default_factory=EnvConfig)
     map: str = "train_gdc3_wing"  # bundled map name or ROS map YAML path
-    actor_widths: tuple[int, ...] = (50, 20, 10)
+    actor_widths: tuple[int, ...] = (50, 20, 10)  # the three fields of NetworkWidths (widths), each checked there
     critic_embed: tuple[int, ...] = (50, 20)  # observation embedding; () joins the action at the input
     critic_joint: tuple[int, ...] = (10, 10)  # layers after the action joins
     n_envs: int = 8  # parallel environments per agent
@@ -45,11 +42,9 @@ class TrainConfig:
     bias_init: str = "fan_in"  # hidden-layer biases at init: "fan_in" uniform +-1/sqrt(fan-in), "zero" (TF-Agents)
 
     def __post_init__(self) -> None:
-        """Reject values out of range, naming the field."""
+        """Reject values out of range, naming the field (the widths: NetworkWidths's check)."""
+        _ = self.widths  # ValueError naming the layer field unless the networks can be built
         checks = {
-            "actor_widths": len(self.actor_widths) == 3 and min(self.actor_widths) >= 1,
-            "critic_embed": len(self.critic_embed) in (0, 2) and min(self.critic_embed, default=1) >= 1,
-            "critic_joint": len(self.critic_joint) >= 1 and min(self.critic_joint) >= 1,
             "n_envs": self.n_envs >= 1,
             "batch_size": self.batch_size >= 1,
             "buffer_size": self.buffer_size >= self.n_envs * (self.env.history + 2)
@@ -83,6 +78,11 @@ class TrainConfig:
         return TrainConfig(env=self.env, eval_episodes=self.eval_episodes, eval_max_steps=self.eval_max_steps)
 
     @property
+    def widths(self) -> NetworkWidths:
+        """The networks' layer widths."""
+        return NetworkWidths(self.actor_widths, self.critic_embed, self.critic_joint)
+
+    @property
     def capacity_per_env(self) -> int:
         """Replay slots per environment."""
         return self.buffer_size // self.n_envs
@@ -107,28 +107,6 @@ class Hparams(NamedTuple):
     target_noise_clip: jax.Array  # () that noise clipped to +-this
 
 
-def parse_widths(text: str | None) -> dict:
-    """'A0,A1,A2/E0,E1/J0,J1' (actor / critic embedding / critic joint layers; E may be empty) -> TrainConfig fields;
-    {} (the task's paper widths) for None or ''."""
-    if not text:
-        return {}
-    try:  # a part that is not an integer, or other than 3 parts, is a ValueError
-        actor, embed, joint = (tuple(int(w) for w in part.split(",") if w.strip()) for part in text.split("/"))
-    except ValueError:
-        raise ValueError(f"widths must read 'A0,A1,A2/E0,E1/J0,J1' (integers), got {text!r}") from None
-    return {"actor_widths": actor, "critic_embed": embed, "critic_joint": joint}
-
-
-def one_unit_warning(cfg: TrainConfig) -> str | None:
-    """A warning when the critic's last joint layer is a single ReLU unit (the paper's PF [62, 1]); else None."""
-    if len(cfg.critic_joint) < 2 or cfg.critic_joint[-1] != 1:
-        return None
-    text = lambda ws: ",".join(str(w) for w in ws)
-    fix = "/".join(text(ws) for ws in (cfg.actor_widths, cfg.critic_embed, cfg.critic_joint[:-1]))
-    return (f"the critic's joint layers {list(cfg.critic_joint)} end in one ReLU unit; it dies early in training and "
-            f"the actor then learns nothing (bench/README.md, pf_critic_unit.py). --widths {fix} drops it")
-
-
 def no_learning_warning(cfg: TrainConfig) -> str | None:
     """A warning when the budget does not exceed learning_starts (env steps per agent of random actions before the
     first update), so the agents learn (next to) nothing; else None."""
@@ -138,10 +116,11 @@ def no_learning_warning(cfg: TrainConfig) -> str | None:
             f"random for (nearly) the whole run and learn (next to) nothing; lower --learning-starts or raise --steps")
 
 
-def make_train_config(task: str = "p2p", preset: str = "default", widths: str | None = None, **overrides) -> TrainConfig:
-    """TrainConfig for a task: the env preset's static shaping and the paper's widths for the task."""
+def make_train_config(task: str = "p2p", preset: str = "default", widths: NetworkWidths | None = None,
+                      **overrides) -> TrainConfig:
+    """TrainConfig for a task: the env preset's static shaping and `widths` (None: the paper's for the task)."""
     env = make_config(task, preset, **overrides.pop("env_overrides", {}))
-    return TrainConfig(env=env, **{**PAPER_WIDTHS[widths or task], **overrides})
+    return TrainConfig(env=env, **{**asdict(widths or PAPER_WIDTHS[task]), **overrides})
 
 
 def make_hparams(task: str = "p2p", preset: str = "default", actor_lr: float = 3e-4, critic_lr: float = 3e-4,

@@ -59,8 +59,9 @@ def init_agent(cfg: TrainConfig, hp: Hparams, world: World, key: jax.Array) -> A
     """Fresh networks, optimizers, environments and an empty replay memory."""
     env = _core(cfg)
     k_a, k_c, k_env, k_run = jax.random.split(key, 4)
-    actor = init_actor(k_a, cfg.env.obs_dim, cfg.actor_widths, bias_init=cfg.bias_init)
-    critic = init_critic(k_c, cfg.env.obs_dim, cfg.critic_embed, cfg.critic_joint, bias_init=cfg.bias_init)
+    widths = cfg.widths
+    actor = init_actor(k_a, cfg.env.obs_dim, widths.actor_widths, bias_init=cfg.bias_init)
+    critic = init_critic(k_c, cfg.env.obs_dim, widths.critic_embed, widths.critic_joint, bias_init=cfg.bias_init)
     env_state, obs = jax.vmap(env.reset, in_axes=(0, None, None))(jax.random.split(k_env, cfg.n_envs), hp.env, world)
     return AgentState(actor=actor, critic=critic, actor_target=actor, critic_target=critic,
                       actor_opt=_ADAM.init(actor), critic_opt=_ADAM.init(critic), env=env_state, obs=obs,
