@@ -52,7 +52,8 @@ def map_coordinates(xy, shift) -> np.ndarray:
 
 
 def episodes_in_map_coordinates(episodes: dict[str, list[dict]], shift) -> dict[str, list[dict]]:
-    """plot_trajectories' episodes with their map-local poses, goal and path (None kept) in map coordinates."""
+    """plot_trajectories' episodes with their map-local poses, goal and path (None kept) in map coordinates: shift
+    (2,) [m], the map's origin (x, y), added to each."""
     def moved(e: dict) -> dict:
         return {**e, **{k: map_coordinates(e[k], shift) for k in ("poses", "goal", "path") if e.get(k) is not None}}
 
