@@ -38,6 +38,7 @@ def test_the_empty_text_means_the_paper_widths_and_the_odd_one_parses():
     (dict(actor_widths=(50, 20.5, 10)), "actor_widths"),  # not a whole number of units
     (dict(actor_widths=(50, True, 10)), "actor_widths"),
     (dict(critic_embed=[50, 20]), "critic_embed"),  # a list: TrainConfig would not hash (a static jit argument)
+    (dict(critic_joint=10), "critic_joint"),  # not a tuple at all
 ])
 def test_widths_a_network_cannot_have_are_refused_naming_the_field(fields, name):
     with pytest.raises(ValueError, match=rf"TrainConfig\.{name} out of range"):

@@ -28,8 +28,7 @@ class NetworkWidths:
             value = getattr(self, name)
             n = len(value) if isinstance(value, tuple) else -1
             fits = n in counts if counts else n >= 1
-            units = all(isinstance(w, Integral) and not isinstance(w, bool) and w >= 1 for w in value)
-            if not (fits and units):
+            if not (fits and all(isinstance(w, Integral) and not isinstance(w, bool) and w >= 1 for w in value)):
                 raise ValueError(f"TrainConfig.{name} out of range: {value!r} (a tuple of {layers}, each a "
                                  f"positive integer number of units)")
 
