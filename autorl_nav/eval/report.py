@@ -12,7 +12,7 @@ from pathlib import Path
 from autorl_nav.eval.document import Block, Code, Figure, Heading, Paragraph, Table, html_page, markdown, plain
 from autorl_nav.eval.document import without_uniform_columns
 from autorl_nav.eval.figures import write_figures
-from autorl_nav.eval.results import ResultsDir, _replace, write_table
+from autorl_nav.eval.results import ResultsDir, write_table, write_whole
 from autorl_nav.eval.stats import aggregate
 
 TITLE = "autorl-nav evaluation report"
@@ -141,6 +141,6 @@ def write_report(root: str | Path) -> Path:
     results = ResultsDir(root)
     blocks = report_blocks(results)
     md, page = markdown(blocks, results.root), html_page(blocks, TITLE)
-    _replace(results.root / "report.md", lambda tmp: tmp.write_text(md))
-    _replace(results.root / "report.html", lambda tmp: tmp.write_text(page))
+    write_whole(results.root / "report.md", md)
+    write_whole(results.root / "report.html", page)
     return results.root / "report.md"

@@ -13,6 +13,7 @@ is reused only for the same policy file and map (same content hashes); a block o
 
 from __future__ import annotations
 
+import io
 import json
 import os
 from pathlib import Path
@@ -21,7 +22,7 @@ import numpy as np
 
 from autorl_nav import __version__
 from autorl_nav.eval.result_rows import COLUMNS, ResultsError, check_block_rows, parse_rows, table_text
-from autorl_nav.files import TRAINING_RUN_FILES, file_sha256, provenance
+from autorl_nav.files import TRAINING_RUN_FILES, file_sha256, provenance, replace_file
 
 FORMAT, FORMAT_VERSION = "autorl-nav-evaluation", 2
 UNHASHED_VERSION = 1  # blocks without content hashes: still reported, never resumed
@@ -30,18 +31,16 @@ HASHED = (("policies", "policy", "policy"), ("buildings", "building", "map of bu
 HASH_OF = {"policy": "policy_sha256", "building": "map_sha256"}  # a block record's hash of its policy and map
 
 
-def _replace(path: Path, write) -> None:
-    """Write a file whole: write(tmp) then rename over path."""
+def write_whole(path: Path, data: str | bytes) -> None:
+    """Write text (UTF-8) or bytes to path whole (files.replace_file), making its folder if needed."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    replace_file(path, data.encode() if isinstance(data, str) else data)
 
 
 def write_table(path: Path, rows: list[dict], columns: tuple[str, ...] | list[str]) -> None:
     """CSV of rows (dicts) with the given columns, written whole."""
     text = table_text(rows, columns)
-    _replace(path, lambda tmp: tmp.write_text(text))
+    write_whole(path, text)
 
 
 def read_table(path: Path) -> list[dict]:
@@ -149,7 +148,7 @@ class ResultsDir:
         else:
             m = {"format": FORMAT, "format_version": FORMAT_VERSION, **provenance(), "request": request,
                  "skipped": skipped}
-        _replace(self.manifest_path, lambda tmp: tmp.write_text(json.dumps(m, indent=1)))
+        write_whole(self.manifest_path, json.dumps(m, indent=1))
         return m
 
     def _check_hashes(self, hashes: dict, request: dict) -> None:
@@ -194,17 +193,15 @@ class ResultsDir:
         its record: hashes {"policy_sha256", "map_sha256"} of what it was computed from and its files' sha256."""
         path = self.trajectory_path(policy, cell_id)
         arrays = {"poses": poses, "lengths": lengths, **{f"path_{i}": p for i, p in enumerate(paths)}}
-        def save(tmp: Path) -> None:
-            with open(tmp, "wb") as f:
-                np.savez_compressed(f, **arrays)
-
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
         self.record_path(policy, cell_id).unlink(missing_ok=True)  # unfinished until the new record is in place
-        _replace(path, save)
+        write_whole(path, buf.getvalue())
         write_table(self.block_path(policy, cell_id), rows, COLUMNS)
         rec = {"policy": policy, "cell": cell_id, "building": rows[0]["building"] if rows else None,
                "episodes": len(rows), "policy_sha256": None, "map_sha256": None, **(hashes or {}),
                "csv_sha256": file_sha256(self.block_path(policy, cell_id)), "trajectories_sha256": file_sha256(path)}
-        _replace(self.record_path(policy, cell_id), lambda tmp: tmp.write_text(json.dumps(rec, indent=1)))
+        write_whole(self.record_path(policy, cell_id), json.dumps(rec, indent=1))
 
     def _block_rows(self, m: dict, policy: str, cell_id: str) -> list[dict]:
         """The checked rows of one stored block ([] if it is not finished); ResultsError naming a damaged file."""
@@ -256,5 +253,5 @@ class ResultsDir:
                                        f"it from the blocks")
             if stored == text:
                 return rows
-        _replace(path, lambda tmp: tmp.write_text(text))
+        write_whole(path, text)
         return rows
