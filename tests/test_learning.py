@@ -17,7 +17,7 @@ from tests.xla_level import default_level_env
 STEPS = 60_000  # env steps per agent
 SEEDS = 4  # one population, one compiled call
 # The room's recipe: the package's default P2P reward and 3-step returns, Adam 1e-3 and TD3's target smoothing
-# (bench/room_seeds.py, bench/README.md: 16 seeds, mean held-out success after 60k steps 0.95 with 3-step
+# (bench/experiments/room_seeds.py, bench/experiments/README.md: 16 seeds, mean held-out success after 60k steps 0.95 with 3-step
 # returns, 0.65 with one-step targets, 0.20 for the older recipe of collision -10, progress +2 and a reward for
 # turning).
 ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, target_noise=0.2)
@@ -25,7 +25,7 @@ ROOM = dict(actor_lr=1e-3, critic_lr=1e-3, target_noise=0.2)
 
 def room_setup(steps: int = STEPS, eval_every: int = STEPS, n_step: int = 3, **hparams):
     """(world, cfg, hp) of the room's training: the 10 x 10 m room, its config, and one agent's Hparams of the
-    room's recipe with make_hparams overrides (bench/room_seeds.py trains variants of it)."""
+    room's recipe with make_hparams overrides (bench/experiments/room_seeds.py trains variants of it)."""
     from autorl_nav.env.world_cache import get_world
     from autorl_nav.sim.grid import WorldConfig
     from autorl_nav.sim.procedural import empty_room
@@ -58,7 +58,7 @@ def room_training(seeds: int = SEEDS) -> dict:
 def test_ddpg_reaches_90_percent_success_in_an_empty_room():
     """Measured after 60k steps: held-out success [0.89 0.70 1.00 0.95] on a 2-core AMD EPYC (2026-12-18). The
     test asserts that half of the seeds reach 0.9, that the mean reaches 0.8, and that none diverged. 16 seeds of
-    this recipe in one population gave a mean of 0.95, 15 of them >= 0.9 (bench/room_seeds.py; which seed learns
+    this recipe in one population gave a mean of 0.95, 15 of them >= 0.9 (bench/experiments/room_seeds.py; which seed learns
     hangs on rounding, so the test's 4 seeds on one device draw anew from that spread: docs/rewards.md)."""
     done = subprocess.run([sys.executable, "-m", "tests.test_learning"], cwd=ROOT, capture_output=True, text=True,
                           timeout=1800, env=default_level_env())

@@ -137,7 +137,7 @@ def test_a_wall_clock_budget_shortens_the_progress_bar_to_the_steps_it_can_reach
 def test_a_split_population_starts_split_and_compiles_its_chunk_once(room_world, caplog, monkeypatch):
     """_init places the fresh state as _chunk returns it, each device holding its own agents (not every agent's
     replay on both: 14.7 GB resident instead of 5.7 for 16 paper-P2P agents with 10^6 transitions,
-    bench/population_memory.py), so the second chunk reuses the first one's program instead of compiling again."""
+    bench/experiments/population_memory.py), so the second chunk reuses the first one's program instead of compiling again."""
     cfg = dataclasses.replace(CFG, batch_size=16, total_steps=240)  # a shape no other test compiles
     hp = stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=3e-4)])
     real_init, fresh = loop._init, []

@@ -1,7 +1,7 @@
 """A population spread over the CPU cores: one JAX CPU device per core, agents split along their leading axis.
 
 XLA runs the small DDPG networks' programs on about one thread however many agents a population vmaps
-(bench/README.md, "One device per core"), so a second core only helps when the population is split over two
+(bench/notes/train_throughput.md, "One device per core"), so a second core only helps when the population is split over two
 devices. Call use_cpu_cores() before JAX first computes anything (the CLI does); train() then shards every
 population whose size the device count divides."""
 

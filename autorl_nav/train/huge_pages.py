@@ -1,6 +1,6 @@
 """Transparent huge pages for the replay memories: on Linux, ask the kernel to back each large CPU buffer with 2 MiB
 pages, so that the batches' random reads from a 10⁶-transition memory stop missing the TLB on nearly every row
-(bench/README.md, "Huge pages for the replay memory": about 1.04 × more updates per second with a full memory).
+(bench/notes/train_throughput.md, "Huge pages for the replay memory": about 1.04 × more updates per second with a full memory).
 
 Safe to call on any tree, any number of times: it skips small, non-CPU and key leaves, does nothing off Linux or
 with AUTORL_NAV_HUGE_PAGES=0, and never changes a value. Where the kernel has THP set to `never`, or is older than

@@ -10,6 +10,7 @@ the bounds; its deterministic action tanh(mean) is the DDPG actor's form, so a P
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
@@ -22,7 +23,7 @@ from autorl_nav.policies.networks import init_mlp, mlp, to_env_action
 from autorl_nav.sim.grid import World
 
 _ADAM = optax.scale_by_adam()
-_LOG_2PI_E = float(jnp.log(2 * jnp.pi * jnp.e))
+_LOG_2PI_E = math.log(2 * math.pi * math.e)
 
 
 class Task(NamedTuple):
@@ -184,7 +185,7 @@ def update_stats(stats: ObsStats, batch: jax.Array, weight: jax.Array) -> ObsSta
 def gaussian_logp(z: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
     """(...,) log-density of z (..., A) under independent normals; the tanh squash's Jacobian depends on z only, so
     it cancels in PPO's ratio and is left out."""
-    return jnp.sum(-0.5 * ((z - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1)
+    return jnp.sum(-0.5 * ((z - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * math.log(2 * math.pi), -1)
 
 
 def init_ppo(cfg: PPOConfig, task: Task, hp: PPOHparams, key: jax.Array) -> PPOState:

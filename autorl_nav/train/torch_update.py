@@ -1,7 +1,7 @@
 """The DDPG update of `autorl_nav.train.ddpg.update` for a whole population in PyTorch (bmm over the agent axis).
 
 On this CPU PyTorch's batched matmuls run the update's small layers about 2.4 times faster than XLA
-(bench/update_backends.py). Same math as the JAX update: the critic step (with TD3's target smoothing, drawn in
+(bench/experiments/update_backends.py). Same math as the JAX update: the critic step (with TD3's target smoothing, drawn in
 JAX), then the actor step on the updated critic with the tanh-input penalty, Adam (optax's scale_by_adam), soft
 target updates, and a per-agent divergence guard. Params are (K, ...) tensors converted from and to the JAX
 AgentState.
