@@ -29,8 +29,7 @@ from tqdm import tqdm  # noqa: E402
 from autorl_nav.env.config import eval_params, make_config, make_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
 from autorl_nav.env.world_cache import get_world  # noqa: E402
-from autorl_nav.eval.episodes import scenarios  # noqa: E402
-from autorl_nav.eval.rollout import rollout  # noqa: E402
+from autorl_nav.eval.episodes import rollout_batch, scenarios  # noqa: E402
 from autorl_nav.policies.apf import APF_DEFAULTS, APFParams, apf_policy  # noqa: E402
 from autorl_nav.policies.dwa import DWA_DEFAULTS, DWAParams, dwa_policy  # noqa: E402
 from smoke import HELP, SMOKE  # noqa: E402
@@ -69,11 +68,11 @@ def score(method: str, cands: list[dict], chunk: int = 2 if SMOKE else 8) -> lis
     scns = scenarios(env, params, world, EPISODES, seed=TUNE_SEED)
     keys = jax.random.split(jax.random.key(TUNE_SEED + 1), EPISODES)
     strict = eval_params(params, STEPS)
+    limits = jnp.broadcast_to(strict.max_steps, (EPISODES,))
 
     @jax.jit
     def run(p):
-        one = lambda q: jax.vmap(lambda s, k: rollout(env, make(cfg, q), strict, world, s, k, STEPS))(scns, keys)
-        tr = jax.vmap(one)(p)
+        tr = jax.vmap(lambda q: rollout_batch(env, make(cfg, q), strict, world, scns, keys, limits, STEPS))(p)
         return tr.success.mean(-1), jnp.any(tr.collision, -1).mean(-1)
 
     rows = []

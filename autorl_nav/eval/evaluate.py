@@ -16,15 +16,15 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from autorl_nav.env.config import EnvConfig, EnvParams, eval_params, make_params
+from autorl_nav.env.config import EnvConfig, eval_params, make_params
 from autorl_nav.env.env import NavEnv
 from autorl_nav.env.world_cache import get_world
 from autorl_nav.eval.cells import PEDESTRIAN_COUNTS, Cell, building_label, sweep_cells
-from autorl_nav.eval.episodes import EPISODE_SEED
+from autorl_nav.eval.episodes import EPISODE_SEED, rollout_batch
 from autorl_nav.eval.fingerprints import map_sha256, policy_sha256
 from autorl_nav.eval.metrics import episode_metrics
 from autorl_nav.eval.results import COLUMNS, ResultsDir, check_out, write_table
-from autorl_nav.eval.rollout import Trajectory, rollout
+from autorl_nav.eval.rollout import Trajectory
 from autorl_nav.eval.scenario_sets import EpisodeSet, ScenarioError, episode_set, limit_steps
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.registry import make_policy, saved_file
@@ -56,13 +56,10 @@ def resolve(spec: str) -> Entrant:
 
 
 def _runner(env: NavEnv, policy: Policy, n_steps: int):
-    """jit(params, world, scenarios (n, ...), keys (n,), limits (n,)) -> Trajectory (n, ...); each episode
-    ends at its own time limit."""
-
-    def one(params: EnvParams, world, scn, key, limit):
-        return rollout(env, policy, params._replace(max_steps=limit), world, scn, key, n_steps)
-
-    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0, 0)))
+    """jit(params, world, scenarios (n, ...), keys (n,), limits (n,)) -> Trajectory (n, ...) of
+    episodes.rollout_batch; each episode ends at its own time limit."""
+    return jax.jit(lambda params, world, scns, keys, limits: rollout_batch(env, policy, params, world, scns, keys,
+                                                                         limits, n_steps))
 
 
 def cell_keys(cell: Cell, n: int, seed: int) -> jax.Array:
