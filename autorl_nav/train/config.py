@@ -38,7 +38,7 @@ class TrainConfig:
     eval_every: int = 50_000  # env steps per agent between evaluations
     eval_episodes: int = 64  # held-out episodes per evaluation
     eval_max_steps: int = 500  # evaluation episode limit [steps]
-    update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (bench/README.md)
+    update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (bench/experiments/update_backends.py)
     bias_init: str = "fan_in"  # hidden-layer biases at init: "fan_in" uniform +-1/sqrt(fan-in), "zero" (TF-Agents)
 
     def __post_init__(self) -> None:

@@ -82,4 +82,4 @@ def one_unit_warning(widths: NetworkWidths) -> str | None:
         return None
     fix = dataclasses.replace(widths, critic_joint=joint[:-1]).text()
     return (f"the critic's joint layers {list(joint)} end in one ReLU unit; it dies early in training and "
-            f"the actor then learns nothing (bench/README.md, pf_critic_unit.py). --widths {fix} drops it")
+            f"the actor then learns nothing (bench/experiments/README.md, pf_critic_unit.py). --widths {fix} drops it")
