@@ -276,7 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--widths", metavar="A0,A1,A2/E0,E1/J0,J1",
                     help="actor / critic embedding / critic joint layer widths (default: the paper's for the task)")
     tr.add_argument("--backend", choices=("jax", "torch"), default="jax",
-                    help="where the DDPG updates run: compiled JAX, or PyTorch (needs torch; see bench/experiments/update_backends.py)")
+                    help="where the DDPG updates run: compiled JAX, or PyTorch (needs torch; "
+                         "bench/experiments/update_backends.py measures both)")
     tr.add_argument("--n-step", type=int,
                     help="n-step returns, 1 to 20 (default 3; 1: DDPG's one-step target, as in the paper)")
     tr.add_argument("--bias-init", choices=("fan_in", "zero"), default="fan_in",
