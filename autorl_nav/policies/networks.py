@@ -116,6 +116,11 @@ def to_env_action(u: jax.Array, low: jax.Array, high: jax.Array) -> jax.Array:
     return low + (u + 1.0) * 0.5 * (high - low)
 
 
+def params_of(pairs) -> Params:
+    """Params of ((w (n_in, n_out), b (n_out,)), ...) arrays, a saved actor's layers (policies/saved.py)."""
+    return [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in pairs]
+
+
 def actor_policy(layers: Params, scale: jax.Array, low: jax.Array, high: jax.Array, name: str) -> Policy:
     """The deterministic actor as a Policy: scaled observation (obs_dim,) -> (v [m/s], omega [rad/s]) within
     [low, high] (2,); no carry."""

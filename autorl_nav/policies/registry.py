@@ -11,15 +11,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import jax.numpy as jnp
-
 from autorl_nav.env.config import EnvConfig, make_config
 from autorl_nav.files import pair_paths
 from autorl_nav.policies.apf import apf_policy
 from autorl_nav.policies.base import Policy
 from autorl_nav.policies.dwa import dwa_policy
 from autorl_nav.policies.guided import prm_rl
-from autorl_nav.policies.networks import actor_policy
+from autorl_nav.policies.networks import actor_policy, params_of
 from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, PolicyFileError, load_policy, policy_file
 
 
@@ -44,8 +42,7 @@ def saved_policy(path: str | Path, name: str | None = None) -> tuple[EnvConfig, 
     if cfg.obs_dim != actor.obs_dim:
         raise PolicyFileError(f"{pair_paths(path)[0]}: the actor takes {actor.obs_dim} inputs, its config "
                               f"observes {cfg.obs_dim}")
-    layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in actor.layers]
-    return cfg, actor_policy(layers, actor.obs_scale, actor.action_low, actor.action_high, name or str(path))
+    return cfg, actor_policy(params_of(actor.layers), actor.obs_scale, actor.action_low, actor.action_high, name or str(path))
 
 
 def _bundled(name: str) -> Callable[[], tuple[EnvConfig, Policy]]:

@@ -95,12 +95,12 @@ def run_reeval(job: ReevalJob) -> dict:
     import jax.numpy as jnp
 
     from autorl_nav.env.config import EnvParams
+    from autorl_nav.policies.networks import params_of
     from autorl_nav.policies.saved import load_policy
     from autorl_nav.train.evaluate import eval_scenarios, evaluate
     from autorl_nav.train.loop import worlds
 
-    actor = load_policy(job.policy)
-    layers = [{"w": jnp.asarray(w), "b": jnp.asarray(b)} for w, b in actor.layers]
+    layers = params_of(load_policy(job.policy).layers)
     params = EnvParams(**{k: jnp.asarray(v) for k, v in job.env_params.items()})
     world = worlds(job.cfg)[1]
     scenarios = eval_scenarios(job.cfg, params, world, REEVAL_SEED)
