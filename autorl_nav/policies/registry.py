@@ -42,7 +42,8 @@ def saved_policy(path: str | Path, name: str | None = None) -> tuple[EnvConfig, 
     if cfg.obs_dim != actor.obs_dim:
         raise PolicyFileError(f"{pair_paths(path)[0]}: the actor takes {actor.obs_dim} inputs, its config "
                               f"observes {cfg.obs_dim}")
-    return cfg, actor_policy(params_of(actor.layers), actor.obs_scale, actor.action_low, actor.action_high, name or str(path))
+    return cfg, actor_policy(params_of(actor.layers), actor.obs_scale, actor.action_low, actor.action_high,
+                             name or str(path))
 
 
 def _bundled(name: str) -> Callable[[], tuple[EnvConfig, Policy]]:
