@@ -24,14 +24,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    """Train a population of DDPG agents (one per seed) and write a run directory."""
+    """Train a population of DDPG or PPO agents (one per seed) and write a run directory."""
     import time
     import warnings
 
     import jax
 
+    from autorl_nav.env.config import make_params
     from autorl_nav.train.config import make_hparams, make_train_config, no_learning_warning, stack_hparams
     from autorl_nav.train.loop import train
+    from autorl_nav.train.ppo import make_ppo_hparams
     from autorl_nav.train.widths import one_unit_warning, parse_widths
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
@@ -41,15 +43,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.checkpoint_minutes < 0:
         print(f"autorl-nav: error: --checkpoint-minutes must be >= 0, got {args.checkpoint_minutes}", file=sys.stderr)
         return 2
-    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), map=args.map, total_steps=args.steps,
-                            n_envs=args.n_envs, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                            buffer_size=args.buffer_size,
-                            replay_dtype=args.replay_dtype, update_backend=args.backend, bias_init=args.bias_init,
-                            learning_starts=args.learning_starts,
-                            **({} if args.n_step is None else {"n_step": args.n_step}))
+    given = {k: getattr(args, k) for k in ("n_envs", "n_step", "rollout_steps", "epochs", "minibatches")
+             if getattr(args, k) is not None}
+    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo, map=args.map,
+                            total_steps=args.steps, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                            buffer_size=args.buffer_size, replay_dtype=args.replay_dtype, update_backend=args.backend,
+                            bias_init=args.bias_init, learning_starts=args.learning_starts,
+                            value_clip=args.value_clip, **given)
     _warn(one_unit_warning(cfg.widths))
-    _warn(no_learning_warning(cfg))
-    hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
+    if args.algo == "ddpg":
+        _warn(no_learning_warning(cfg))
+        hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
+    else:
+        hp = stack_hparams([make_ppo_hparams(make_params(args.task, args.preset),
+                                             **({} if args.lr is None else {"lr": args.lr}))] * args.seeds)
     keys = jax.vmap(jax.random.key)(jax.numpy.arange(args.seed, args.seed + args.seeds))
     with warnings.catch_warnings():  # train()'s warnings (a resume that starts over) as one line each
         warnings.showwarning = lambda message, *_, **__: _warn(str(message))
@@ -257,7 +264,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0, help="seeds the episodes and their noise")
     demo.add_argument("--out", default="demo_out", help="output directory")
     demo.set_defaults(fn=_cmd_demo)
-    tr = sub.add_parser("train", help="train DDPG agents (one per seed) and write a run directory")
+    tr = sub.add_parser("train", help="train DDPG or PPO agents (one per seed) and write a run directory")
+    tr.add_argument("--algo", choices=("ddpg", "ppo"), default="ddpg",
+                    help="the learner: ddpg (the paper's) or ppo (docs/training.md)")
     tr.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
     tr.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     tr.add_argument("--preset", choices=("default", "paper"), default="default", help="reward and shaping preset")
@@ -265,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seeds", type=int, default=3,
                     help="agents trained side by side, seeds seed..seed+N-1 (a multiple of the core count uses every core)")
     tr.add_argument("--seed", type=int, default=0, help="first seed")
-    tr.add_argument("--n-envs", type=int, default=8, help="parallel environments per agent")
+    tr.add_argument("--n-envs", type=int, help="parallel environments per agent (default: DDPG 8, PPO 256)")
     tr.add_argument("--buffer-size", type=int, default=1_000_000,
                     help="replay transitions per agent, kept in memory and in the checkpoint: 282 bytes each for P2P, "
                          "290 for PF (float32), so the default costs about 850 MB for 3 P2P agents")
@@ -289,7 +298,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run directory (default runs/<task>_<map>_<time>)")
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     tr.add_argument("--learning-starts", type=int, default=5_000,
-                    help="env steps per agent of random actions before the first update (warned if --steps <= it)")
+                    help="DDPG: env steps per agent of random actions before the first update (warned if --steps <= it)")
+    tr.add_argument("--rollout-steps", type=int, help="PPO: steps of every environment per rollout (default 64)")
+    tr.add_argument("--epochs", type=int, help="PPO: passes over each rollout (default 4)")
+    tr.add_argument("--minibatches", type=int, help="PPO: minibatches per epoch (default 8)")
+    tr.add_argument("--value-clip", action="store_true", help="PPO: clip the value loss around the rollout's values")
+    tr.add_argument("--lr", type=float, help="PPO: Adam learning rate (default 3e-4)")
     tr.set_defaults(fn=_cmd_train)
     se = sub.add_parser("search", help="AutoRL: search the reward (phase 1), then the network widths (phase 2)")
     se.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")

@@ -1,4 +1,5 @@
-"""DDPG configuration: static TrainConfig (shapes, budgets) and traced Hparams (vmapped over a population)."""
+"""Training configuration: static TrainConfig (learner, shapes, budgets) and DDPG's traced Hparams (vmapped over a
+population; PPO's are train/ppo.PPOHparams)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,9 @@ from autorl_nav.policies.networks import BIAS_INITS
 from autorl_nav.train.replay import frame_offsets_fit
 from autorl_nav.train.widths import PAPER_WIDTHS, NetworkWidths
 
+ALGOS = ("ddpg", "ppo")  # the learners train() runs: the paper's DDPG (train/ddpg.py), PPO (train/ppo.py)
+PPO_FIELDS = ("algo", "rollout_steps", "epochs", "minibatches", "value_clip")  # left out of a DDPG run's files
+PPO_DEFAULTS = dict(n_envs=256, iters_per_chunk=2)  # a chunk: 2 rollouts of 256 x 64 env steps, about 1 s on 2 cores
 UPDATE_BACKENDS = ("jax", "torch")
 REPLAY_DTYPES = ("float16", "float32")
 
@@ -22,6 +26,7 @@ class TrainConfig:
     """Everything that sets a shape or a loop length; one compile per distinct value."""
 
     env: EnvConfig = field(default_factory=EnvConfig)
+    algo: str = "ddpg"  # the learner: "ddpg" (the paper's) or "ppo"; the fields below say which reads them
     map: str = "train_gdc3_wing"  # bundled map name or ROS map YAML path
     actor_widths: tuple[int, ...] = (50, 20, 10)  # the three fields of NetworkWidths (widths), each checked there
     critic_embed: tuple[int, ...] = (50, 20)  # observation embedding; () joins the action at the input
@@ -38,8 +43,12 @@ class TrainConfig:
     eval_every: int = 50_000  # env steps per agent between evaluations
     eval_episodes: int = 64  # held-out episodes per evaluation
     eval_max_steps: int = 500  # evaluation episode limit [steps]
-    update_backend: str = "jax"  # "jax": the whole chunk compiled; "torch": updates in PyTorch (bench/experiments/update_backends.py)
+    update_backend: str = "jax"  # DDPG: "jax" compiles the whole chunk; "torch": updates in PyTorch (bench/experiments)
     bias_init: str = "fan_in"  # hidden-layer biases at init: "fan_in" uniform +-1/sqrt(fan-in), "zero" (TF-Agents)
+    rollout_steps: int = 64  # PPO: steps of every environment per rollout (an iteration: n_envs x this env steps)
+    epochs: int = 4  # PPO: passes over each rollout
+    minibatches: int = 8  # PPO: minibatches per epoch (n_envs x rollout_steps must divide by it)
+    value_clip: bool = False  # PPO: clip the value loss around the rollout's values
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field (the widths: NetworkWidths's check)."""
@@ -60,6 +69,10 @@ class TrainConfig:
             "eval_max_steps": self.eval_max_steps >= 1,
             "update_backend": self.update_backend in UPDATE_BACKENDS,
             "bias_init": self.bias_init in BIAS_INITS,
+            "algo": self.algo in ALGOS and (self.algo == "ddpg" or self.update_backend == "jax"),
+            "rollout_steps": self.rollout_steps >= 1,
+            "epochs": self.epochs >= 1,
+            "minibatches": self.minibatches >= 1 and (self.n_envs * self.rollout_steps) % self.minibatches == 0,
         }
         for name, ok in checks.items():
             if not ok:
@@ -89,8 +102,8 @@ class TrainConfig:
 
     @property
     def steps_per_iter(self) -> int:
-        """Env steps per iteration (one step of every environment)."""
-        return self.n_envs
+        """Env steps per iteration: one step of every environment (DDPG), a rollout of every environment (PPO)."""
+        return self.n_envs * (self.rollout_steps if self.algo == "ppo" else 1)
 
 
 class Hparams(NamedTuple):
@@ -118,9 +131,11 @@ def no_learning_warning(cfg: TrainConfig) -> str | None:
 
 def make_train_config(task: str = "p2p", preset: str = "default", widths: NetworkWidths | None = None,
                       **overrides) -> TrainConfig:
-    """TrainConfig for a task: the env preset's static shaping and `widths` (None: the paper's for the task)."""
+    """TrainConfig for a task: the env preset's static shaping, `widths` (None: the paper's for the task) and, with
+    algo="ppo", PPO_DEFAULTS where overrides do not say otherwise."""
     env = make_config(task, preset, **overrides.pop("env_overrides", {}))
-    return TrainConfig(env=env, **{**asdict(widths or PAPER_WIDTHS[task]), **overrides})
+    learner = PPO_DEFAULTS if overrides.get("algo") == "ppo" else {}
+    return TrainConfig(env=env, **{**asdict(widths or PAPER_WIDTHS[task]), **learner, **overrides})
 
 
 def make_hparams(task: str = "p2p", preset: str = "default", actor_lr: float = 3e-4, critic_lr: float = 3e-4,

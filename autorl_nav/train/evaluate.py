@@ -36,24 +36,25 @@ def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World, seed: int 
 
 
 def rollouts(cfg: TrainConfig, actor: list, rules: EnvParams, world: World, scenarios: Scenario,
-             seed: int = EVAL_SEED) -> Trajectory:
+             seed: int = EVAL_SEED, scale: jax.Array | None = None) -> Trajectory:
     """(n, ...) the actor's trajectories on every evaluation scenario under one rule set (its time limit for every
-    episode), with the evaluation's noise keys."""
+    episode), with the evaluation's noise keys; scale is the actor's (obs_dim,) input scale (None: obs_scale's)."""
     env = cfg.env
-    policy = actor_policy(actor, obs_scale(env), jnp.array([env.v_min, -env.w_max]), jnp.array([env.v_max, env.w_max]),
-                          "ddpg")
+    scale = obs_scale(env) if scale is None else scale
+    policy = actor_policy(actor, scale, jnp.array([env.v_min, -env.w_max]), jnp.array([env.v_max, env.w_max]),
+                          "actor")
     n = cfg.eval_episodes
     return rollout_batch(NavEnv(env), policy, rules, world, scenarios, episode_keys(n, seed),
                          jnp.broadcast_to(rules.max_steps, (n,)), cfg.eval_max_steps)
 
 
 def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, scenarios: Scenario,
-             seed: int = EVAL_SEED) -> EvalStats:
-    """Run the actor on every evaluation scenario twice: under eval_params (objective) and training rules (return);
-    the two runs are one rollout vmapped over both rule sets (one loop to compile, not two)."""
+             seed: int = EVAL_SEED, scale: jax.Array | None = None) -> EvalStats:
+    """Run the actor (input scale as in rollouts) on every evaluation scenario twice: under eval_params (objective)
+    and training rules (return); the two runs are one rollout vmapped over both rule sets (one loop to compile)."""
     rules = jax.tree.map(lambda a, b: jnp.stack([a, b]), eval_params(params, cfg.eval_max_steps),
                          params._replace(max_steps=jnp.minimum(params.max_steps, cfg.eval_max_steps)))
-    both = jax.vmap(lambda p: rollouts(cfg, actor, p, world, scenarios, seed))(rules)
+    both = jax.vmap(lambda p: rollouts(cfg, actor, p, world, scenarios, seed, scale))(rules)
     ev, tr = (outcomes(jax.tree.map(lambda a: a[i], both)) for i in (0, 1))
     n = cfg.eval_episodes
     return EvalStats(objective=ev.objective.mean(), objective_se=ev.objective.std() / jnp.sqrt(n),

@@ -1,4 +1,4 @@
-"""train(cfg, hparams, key) -> TrainResult: compiled chunks of DDPG for a whole population, with held-out
+"""train(cfg, hparams, key) -> TrainResult: compiled chunks of a learner (DDPG or PPO) for a whole population, with held-out
 evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies."""
 
 from __future__ import annotations
@@ -18,11 +18,11 @@ from tqdm import tqdm
 from autorl_nav.env.world_cache import get_world
 from autorl_nav.sim.grid import WorldConfig, cache_dir
 from autorl_nav.train.config import Hparams, TrainConfig
-from autorl_nav.train.ddpg import AgentState, chunk, init_agent
+from autorl_nav.train import learners
 from autorl_nav.train.devices import placed_like, population_sharding, spread
 from autorl_nav.train.huge_pages import advise_huge_pages, huge_pages_enabled
 from autorl_nav.train.run_dir import RunDir
-from autorl_nav.train.evaluate import EvalStats, eval_scenarios, evaluate
+from autorl_nav.train.evaluate import EVAL_SEED, EvalStats, eval_scenarios, evaluate
 
 EVAL_PATH_SEED = 1_000_003  # PF evaluation paths come from a pool that training never samples
 
@@ -34,33 +34,42 @@ def _placed(tree, sharding):
 
 
 @functools.partial(jax.jit, static_argnums=(0, 4), donate_argnums=3)
-def _chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState, sharding=None):
+def _chunk(cfg: TrainConfig, hparams, world, state, sharding=None):
     """One compiled chunk of the whole (K, ...) population: (state, ChunkStats), both along sharding."""
-    return _placed(jax.vmap(chunk, in_axes=(None, 0, None, 0))(cfg, hparams, world, state), sharding)
+    return _placed(jax.vmap(learners.chunk, in_axes=(None, 0, None, 0))(cfg, hparams, world, state), sharding)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 4))
-def _init(cfg: TrainConfig, hparams: Hparams, world, key: jax.Array, sharding=None) -> AgentState:
+def _init(cfg: TrainConfig, hparams, world, key: jax.Array, sharding=None):
     """Fresh (K, ...) agent states, placed along sharding as _chunk returns them."""
-    return _placed(jax.vmap(init_agent, in_axes=(None, 0, None, 0))(cfg, hparams, world, key), sharding)
+    return _placed(jax.vmap(learners.init, in_axes=(None, 0, None, 0))(cfg, hparams, world, key), sharding)
 
 
 _evaluate = jax.jit(jax.vmap(evaluate, in_axes=(None, 0, 0, None, None)), static_argnums=0)
+_evaluate_scaled = jax.jit(jax.vmap(evaluate, in_axes=(None, 0, 0, None, None, None, 0)), static_argnums=(0, 5))
+
+
+def _evaluate_population(cfg: TrainConfig, state, env_params, world, scenarios) -> EvalStats:
+    """(K,) EvalStats of every agent's deterministic actor (DDPG's with the fixed obs_scale, PPO's with its own)."""
+    if cfg.algo == "ddpg":
+        return _evaluate(cfg.for_eval(), state.actor, env_params, world, scenarios)
+    actors, scales = jax.vmap(lambda s: learners.actor(cfg, s))(state)
+    return _evaluate_scaled(cfg.for_eval(), actors, env_params, world, scenarios, EVAL_SEED, scales)
 
 
 class TrainResult(NamedTuple):
     """Arrays only; K = population size, T = evaluation points."""
 
-    state: AgentState  # (K, ...) final agent states (actor, critic, replay, ...)
+    state: object  # (K, ...) final agent states (ddpg.AgentState or ppo.PPOState)
     eval_steps: np.ndarray  # (T,) env steps per agent at each evaluation
     curves: dict  # name -> (T, K): objective, objective_se, success, collision, shaped_return
     failed: np.ndarray  # (K,) bool: diverged (NaN/inf) and stopped learning
     wall_s: float
 
 
-def population_size(hp: Hparams) -> int:
-    """K for batched Hparams (leading axis on every leaf)."""
-    return int(np.shape(hp.actor_lr)[0])
+def population_size(hp) -> int:
+    """K for batched Hparams or PPOHparams (leading axis on every leaf)."""
+    return int(np.shape(hp.gamma)[0])
 
 
 def enable_compilation_cache() -> None:
@@ -90,7 +99,7 @@ def agent_sharding(cfg: TrainConfig, k: int):
     return population_sharding(k) if cfg.update_backend == "jax" else None
 
 
-def run_chunk(cfg: TrainConfig, hparams: Hparams, world, state: AgentState, sharding=None):
+def run_chunk(cfg: TrainConfig, hparams, world, state, sharding=None):
     """One chunk of the population with the configured update backend: (state, ChunkStats); sharding is the
     population's placement (agent_sharding), None where it is not split."""
     if cfg.update_backend == "torch":
@@ -144,8 +153,8 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         state = placed_like(loaded, state)
     if run is not None:
         run.begin()
-    advise_huge_pages(state.replay)  # kept for the whole run: every chunk donates the state, so buffers stay put
-    per_chunk = cfg.iters_per_chunk * cfg.n_envs
+    advise_huge_pages(learners.replay_memory(state))  # kept for the whole run: every chunk donates the state, so buffers stay put
+    per_chunk = cfg.iters_per_chunk * cfg.steps_per_iter
     n_chunks = -(-cfg.total_steps // per_chunk)
     done_chunks = int(np.asarray(state.steps)[0]) // per_chunk
     next_eval = (int(np.asarray(state.steps)[0]) // cfg.eval_every + 1) * cfg.eval_every
@@ -162,7 +171,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         out_of_time = max_wall_s is not None and time.perf_counter() - t0 >= max_wall_s
         last = steps >= cfg.total_steps or out_of_time
         if steps >= next_eval or last:
-            ev = _evaluate(cfg.for_eval(), state.actor, hparams.env, eval_world, scenarios)
+            ev = _evaluate_population(cfg, state, hparams.env, eval_world, scenarios)
             last_eval = jax.tree.map(np.asarray, ev)
             history.append((steps, last_eval))
             next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every

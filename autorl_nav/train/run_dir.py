@@ -14,18 +14,18 @@ import jax
 import numpy as np
 
 from autorl_nav.files import TRAINING_RUN_FILES, replace_file
-from autorl_nav.policies.networks import obs_scale
-from autorl_nav.train.config import Hparams, TrainConfig
+from autorl_nav.train import learners
+from autorl_nav.train.config import PPO_FIELDS, TrainConfig
+from autorl_nav.train.learners import LOSS_COLUMNS
 from autorl_nav.train.evaluate import EvalStats
 
 TRAIN_COLUMNS = ("env_steps", "agent", "wall_s", "episodes", "train_success", "train_return", "critic_loss",
-                 "actor_loss", "q_mean")
+                 "actor_loss", "q_mean")  # DDPG's; PPO's end in its own losses (train_columns)
 EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
 BEST_POLICY = "agent_{}_best"  # policies/<name>: an agent's actor at its best held-out evaluation
 RUN_FILES = (*TRAINING_RUN_FILES, "summary.json", "policies", "tb")  # any of them: the directory holds a run
-CURVES = {"train.csv": TRAIN_COLUMNS, "eval.csv": EVAL_COLUMNS}
 STALE_TEMPS = tuple(f".{name}.*.tmp" for name in ("checkpoint.npz", "checkpoint.json", "config.json", "summary.json",
-                                                 *CURVES)) + ("policies/.agent_*.tmp",)  # left by killed writes
+                                                 "train.csv", "eval.csv")) + ("policies/.agent_*.tmp",)  # left by killed writes
 
 
 class RunDirError(ValueError):
@@ -70,16 +70,22 @@ def kept_rows(path: Path, columns: tuple, steps: int) -> str | None:
     return out.getvalue()
 
 
+def train_columns(cfg: TrainConfig) -> tuple[str, ...]:
+    """train.csv's columns for cfg's learner."""
+    return (*TRAIN_COLUMNS[:6], *LOSS_COLUMNS[cfg.algo])
+
+
 def config_dict(cfg: TrainConfig) -> dict:
-    """TrainConfig as plain JSON data."""
-    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+    """TrainConfig as plain JSON data; a DDPG run's leaves out PPO's fields (its files read as before PPO came)."""
+    doc = json.loads(json.dumps(dataclasses.asdict(cfg)))
+    return {k: v for k, v in doc.items() if k not in PPO_FIELDS} if cfg.algo == "ddpg" else doc
 
 
 DEPLOY_PARAMS = ("goal_radius", "eval_goal_radius", "wp_spacing", "wp_radius")  # EnvParams a deployed policy needs
 
 
-def hparams_dict(hp: Hparams) -> dict:
-    """Population hparams as nested lists (agent axis first)."""
+def hparams_dict(hp) -> dict:
+    """Population Hparams (or PPOHparams) as nested lists (agent axis first)."""
     env = {k: np.asarray(v).tolist() for k, v in hp.env._asdict().items()}
     return {"env": env, **{k: np.asarray(v).tolist() for k, v in hp._asdict().items() if k != "env"}}
 
@@ -88,10 +94,11 @@ class RunDir:
     """Writes one run's files; every file is either appended row by row or replaced atomically. Nothing is written
     before prepare() has checked the directory and begin() has been called."""
 
-    def __init__(self, root: str | Path, cfg: TrainConfig, hp: Hparams):
+    def __init__(self, root: str | Path, cfg: TrainConfig, hp):
         self.root = Path(root)
         self.cfg, self.hp = cfg, hp
-        self.k = int(np.shape(hp.actor_lr)[0])
+        self.k = int(np.shape(hp.gamma)[0])
+        self.curves = {"train.csv": train_columns(cfg), "eval.csv": EVAL_COLUMNS}
         self._tb = None
         self._curves: dict[str, str | None] = {}  # name -> its text cut back to the start, written by begin()
         self._start = 0  # env steps per agent the run starts from (prepare)
@@ -130,7 +137,7 @@ class RunDir:
             if not isinstance(doc, dict) or not self._made_here(doc.get("train"), doc.get("hparams")):
                 raise RunDirError(f"{self.root / 'config.json'}: another config or hparams than this run's, and no "
                                   f"checkpoint.json to resume; start a new run directory instead")
-        self._curves = {name: kept_rows(self.root / name, columns, self._start) for name, columns in CURVES.items()
+        self._curves = {name: kept_rows(self.root / name, columns, self._start) for name, columns in self.curves.items()
                         if (self.root / name).exists()}
         if found and not js.exists():
             warnings.warn(f"{self.root}: no checkpoint.json to resume from (the run stopped before its first "
@@ -182,11 +189,11 @@ class RunDir:
             eps = int(s.episodes[i])
             row = dict(env_steps=steps, agent=i, wall_s=round(wall_s, 2), episodes=eps,
                        train_success=float(s.successes[i]) / max(eps, 1), train_return=float(s.return_sum[i]) / max(eps, 1),
-                       critic_loss=float(s.critic_loss[i]), actor_loss=float(s.actor_loss[i]), q_mean=float(s.q_mean[i]))
+                       **{key: float(getattr(s, key)[i]) for key in LOSS_COLUMNS[self.cfg.algo]})
             rows.append(row)
-            for key in TRAIN_COLUMNS[3:]:
+            for key in self.curves["train.csv"][3:]:
                 self.writers()[i].add_scalar(f"train/{key}", row[key], steps)
-        self._append("train.csv", TRAIN_COLUMNS, rows)
+        self._append("train.csv", self.curves["train.csv"], rows)
 
     def log_eval(self, steps: int, ev: EvalStats, failed: np.ndarray, wall_s: float) -> None:
         """One evaluation of every agent."""
@@ -223,16 +230,21 @@ class RunDir:
         return state, history
 
     # --- results ----------------------------------------------------------------------------------
-    def save_actor(self, name: str, actors, i: int, meta: dict) -> Path:
-        """Agent i's actor (from (K, ...) population actors) as policies/<name> (NumPy-loadable pair)."""
+    def save_actor(self, name: str, state, i: int, meta: dict) -> Path:
+        """Agent i's deterministic actor (from the (K, ...) population state) as policies/<name> (NumPy-loadable
+        pair)."""
         from autorl_nav.policies.saved import save_policy
 
         env = self.cfg.env
         low, high = np.array([env.v_min, -env.w_max]), np.array([env.v_max, env.w_max])
-        actor = jax.tree.map(lambda a: np.asarray(a[i]), actors)
+        actor, scale = jax.tree.map(np.asarray, learners.actor(self.cfg, jax.tree.map(lambda a: a[i], state)))
         task = {k: float(np.asarray(getattr(self.hp.env, k))[i]) for k in DEPLOY_PARAMS}
-        return save_policy(self.root / "policies" / name, actor, obs_scale(env), low, high, dataclasses.asdict(env),
-                           meta={"agent": i, "env_params": task, **meta})
+        return save_policy(self.root / "policies" / name, actor, scale, low, high, dataclasses.asdict(env),
+                           meta={"agent": i, "env_params": task, **self.learner_meta(), **meta})
+
+    def learner_meta(self) -> dict:
+        """What a saved policy says of its learner: nothing for DDPG (its files read as before PPO came)."""
+        return {} if self.cfg.algo == "ddpg" else {"algo": self.cfg.algo}
 
     def save_best(self, state, history: list) -> None:
         """After an evaluation: agent i's actor as policies/agent_<i>_best when its objective beat every earlier one
@@ -242,14 +254,14 @@ class RunDir:
         for i in range(self.k):
             score = float(last.objective[i])
             if before is None or score > float(before[:, i].max()):
-                self.save_actor(BEST_POLICY.format(i), state.actor, i, {"env_steps": steps, "objective": score,
+                self.save_actor(BEST_POLICY.format(i), state, i, {"env_steps": steps, "objective": score,
                                                                    "success": float(last.success[i])})
 
     def finish(self, result) -> None:
         """Save each agent's final actor (NumPy-loadable), summary.json and the learning-curve figure."""
         from autorl_nav.plots import plot_learning_curves
 
-        policies = [str(self.save_actor(f"agent_{i}", result.state.actor, i, {"failed": bool(result.failed[i])}))
+        policies = [str(self.save_actor(f"agent_{i}", result.state, i, {"failed": bool(result.failed[i])}))
                     for i in range(self.k)]
         final, best = {}, {}
         if len(result.eval_steps):

@@ -1,0 +1,120 @@
+"""PPO through train(), as DDPG runs there: run directory, learning curves, TensorBoard, best and final policies
+that load and drive in NumPy alone, kill and resume to the uninterrupted run, the wall-clock budget, divergence,
+and the train command."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from autorl_nav.cli import main
+from autorl_nav.env.config import make_config, make_params
+from autorl_nav.policies.networks import actor_apply
+from autorl_nav.policies.saved import load_policy
+from autorl_nav.train import learners, loop
+from autorl_nav.train.config import PPO_FIELDS, TrainConfig, stack_hparams
+from autorl_nav.train.ppo import make_ppo_hparams
+from autorl_nav.train.run_dir import config_dict
+
+CFG = TrainConfig(env=make_config("p2p"), algo="ppo", actor_widths=(8, 8, 8), critic_embed=(8, 8), critic_joint=(8,),
+                  n_envs=8, rollout_steps=10, epochs=1, minibatches=2, iters_per_chunk=1, total_steps=320,
+                  eval_every=160, eval_episodes=4, eval_max_steps=60)  # 80 env steps a chunk, evaluations at 160, 320
+
+
+def _hp(lr=3e-4):
+    return stack_hparams([make_ppo_hparams(make_params("p2p")), make_ppo_hparams(make_params("p2p"), lr=lr)])
+
+
+def _run(out, world, hp=None, **kw):
+    return loop.train(CFG, _hp() if hp is None else hp, jax.random.split(jax.random.key(0), 2), out_dir=out,
+                      world=world, progress=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory, room_world):
+    out = tmp_path_factory.mktemp("ppo")
+    return out, _run(out, room_world)
+
+
+def test_a_ppo_run_writes_its_curves_and_policies(finished):
+    out, result = finished
+    assert result.eval_steps.tolist() == [160, 320] and not result.failed.any()
+    header = (out / "train.csv").read_text().splitlines()[0].split(",")
+    assert header[-3:] == ["policy_loss", "value_loss", "entropy"]
+    assert [r.split(",")[0] for r in (out / "eval.csv").read_text().splitlines()[1:]] == ["160", "160", "320", "320"]
+    assert list((out / "tb" / "agent_1").glob("events.out.tfevents.*"))
+    doc = json.loads((out / "config.json").read_text())
+    assert doc["train"]["algo"] == "ppo" and doc["train"]["rollout_steps"] == 10
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["env_steps_per_agent"] == 320 and len(summary["best_eval"]["policies"]) == 2
+
+
+def test_a_saved_ppo_policy_is_its_deterministic_actor_in_numpy(finished, room_world):
+    out, result = finished
+    saved = load_policy(out / "policies" / "agent_1")
+    assert saved.meta["algo"] == "ppo"
+    layers, scale = learners.actor(CFG, jax.tree.map(lambda a: a[1], result.state))
+    obs = jax.random.uniform(jax.random.key(3), (5, CFG.env.obs_dim), maxval=3.0)
+    want = actor_apply(layers, obs, scale)
+    np.testing.assert_allclose(saved.normalized(np.asarray(obs)), want, atol=1e-5)
+    # the folded normalization equals the trained network on standardized observations
+    st = jax.tree.map(lambda a: a[1], result.state)
+    from autorl_nav.policies.networks import mlp
+    from autorl_nav.train.ppo import normalize
+
+    np.testing.assert_allclose(want, jnp.tanh(mlp(st.net.actor, normalize(st.obs_stats, obs))), atol=1e-5)
+
+
+def test_a_killed_ppo_run_resumes_to_the_uninterrupted_run(finished, tmp_path, room_world, monkeypatch):
+    real_chunk, calls = loop._chunk, []
+
+    def killed(*args):  # killed in its 4th chunk: the checkpoint at 160 steps is the one it resumes from
+        calls.append(1)
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        return real_chunk(*args)
+
+    monkeypatch.setattr(loop, "_chunk", killed)
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path / "cut", room_world)
+    monkeypatch.setattr(loop, "_chunk", real_chunk)
+    resumed = _run(tmp_path / "cut", room_world, resume=True)
+    assert resumed.eval_steps.tolist() == [160, 320]
+    for a, b in zip(jax.tree.leaves(finished[1].state.net), jax.tree.leaves(resumed.state.net)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    rows = [r.split(",")[:2] for r in (tmp_path / "cut" / "train.csv").read_text().splitlines()[1:]]
+    assert rows == [[str(s), str(a)] for s in (80, 160, 240, 320) for a in (0, 1)]  # each step once
+
+
+def test_a_wall_clock_budget_stops_a_ppo_run_after_an_evaluation(tmp_path, room_world):
+    result = _run(tmp_path / "short", room_world, max_wall_s=0.0)
+    assert result.eval_steps.tolist() == [80]  # the first chunk, then its evaluation, then stop
+
+
+def test_a_diverging_ppo_agent_stops_and_the_other_goes_on(room_world):
+    good = make_ppo_hparams(make_params("p2p"))
+    bad = good._replace(lr=jnp.float32(1e38))
+    result = loop.train(CFG, stack_hparams([good, bad]), jax.random.split(jax.random.key(1), 2), world=room_world,
+                        progress=False)
+    assert result.failed.tolist() == [False, True]
+    assert all(np.isfinite(np.asarray(x)[1]).all() for x in jax.tree.leaves(result.state.net))  # kept, not NaN
+
+
+def test_a_ddpg_config_is_stored_without_ppos_fields():
+    doc = config_dict(TrainConfig())
+    assert not set(PPO_FIELDS) & set(doc) and "n_envs" in doc
+    assert set(PPO_FIELDS) <= set(config_dict(CFG))
+
+
+def test_the_train_command_trains_ppo(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["train", "--algo", "ppo", "--steps", "640", "--seeds", "1", "--n-envs", "8", "--rollout-steps", "10",
+                 "--minibatches", "2", "--epochs", "1", "--eval-every", "640", "--eval-episodes", "2",
+                 "--widths", "8,8,8/8,8/8", "--out", str(out)]) == 0
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert line["failed"] == [False] and (out / "policies" / "agent_0_best.npz").exists()
+    assert json.loads((out / "config.json").read_text())["train"]["algo"] == "ppo"
+    assert main(["train", "--algo", "ppo", "--n-envs", "10", "--minibatches", "3", "--out", str(tmp_path / "b")]) == 2
+    assert "TrainConfig.minibatches" in capsys.readouterr().err and not (tmp_path / "b").exists()
