@@ -53,7 +53,7 @@ def log(msg: str) -> None:
 
 def random_actions(key: jax.Array, cfg, shape: tuple[int, ...]) -> jax.Array:
     """(*shape, 2) uniform (v [m/s], omega [rad/s]) within the action bounds."""
-    lo, hi = jnp.array([cfg.v_min, -cfg.w_max]), jnp.array([cfg.v_max, cfg.w_max])
+    lo, hi = (jnp.asarray(b) for b in cfg.action_bounds)
     return jax.random.uniform(key, (*shape, 2), minval=lo, maxval=hi)
 
 
@@ -166,7 +166,7 @@ def bench_numpy(cfg, params, world) -> float:
     """Best env steps/s of the NumPy autoreset step over BATCH envs: NP_REPEATS blocks of NP_STEPS steps."""
     npenv, rng = NumpyP2P(cfg, params, world), np.random.default_rng(0)
     state, _ = npenv.reset(rng, BATCH)
-    lo, hi = np.array([cfg.v_min, -cfg.w_max], np.float32), np.array([cfg.v_max, cfg.w_max], np.float32)
+    lo, hi = cfg.action_bounds
     actions = rng.uniform(lo, hi, (NP_STEPS, BATCH, 2)).astype(np.float32)
     for a in actions[:NP_WARMUP]:
         state, *_ = npenv.autoreset_step(rng, state, a)

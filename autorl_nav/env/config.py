@@ -86,6 +86,11 @@ class EnvConfig:
         """Length of the flat observation: `history` frames, oldest first."""
         return self.history * self.frame_dim
 
+    @property
+    def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) (2,) float32 robot limits: [v_min, -w_max] and [v_max, w_max] [m/s, rad/s]."""
+        return (np.array([self.v_min, -self.w_max], np.float32), np.array([self.v_max, self.w_max], np.float32))
+
 
 @dataclass(frozen=True)
 class ObservationLayout:

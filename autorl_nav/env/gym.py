@@ -25,7 +25,7 @@ def _spaces(env: NavEnv, world) -> tuple[gym.spaces.Box, gym.spaces.Box]:
     _, h, w = world.sector_dist.shape
     lo, hi = env.observation_bounds(float(np.hypot(h, w) * world.resolution))
     cfg = env.cfg
-    act = gym.spaces.Box(np.array([cfg.v_min, -cfg.w_max], np.float32), np.array([cfg.v_max, cfg.w_max], np.float32))
+    act = gym.spaces.Box(*cfg.action_bounds)
     return gym.spaces.Box(lo, hi, dtype=np.float32), act
 
 

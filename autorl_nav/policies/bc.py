@@ -106,7 +106,7 @@ def collect(cfg: EnvConfig, teacher: Policy, params: EnvParams, world: World, n:
 
 def normalized_action(cfg: EnvConfig, action: np.ndarray) -> np.ndarray:
     """(..., 2) actions (v, omega) mapped to [-1, 1] per component, the actor's tanh range."""
-    low, high = np.array([cfg.v_min, -cfg.w_max]), np.array([cfg.v_max, cfg.w_max])
+    low, high = np.array([cfg.v_min, -cfg.w_max]), np.array([cfg.v_max, cfg.w_max])  # float64, as the labels
     return (2.0 * (action - low) / (high - low) - 1.0).astype(np.float32)
 
 
@@ -166,6 +166,6 @@ def clone_apf(map_: str, out: str | Path, transitions: int = 100_000, test: int 
     cfg = make_config("p2p")
     layers, report = build_bc(cfg, widths, apf_policy(cfg), make_params("p2p"), world, transitions, test, seed, epochs)
     meta = {"policy": "bc", "teacher": "apf", "map": map_, "seed": seed, **report._asdict()}
-    path = save_policy(out, layers, obs_scale(cfg), [cfg.v_min, -cfg.w_max], [cfg.v_max, cfg.w_max],
+    path = save_policy(out, layers, obs_scale(cfg), *cfg.action_bounds,
                        dataclasses.asdict(cfg), meta=meta)
     return path, report

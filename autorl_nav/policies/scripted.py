@@ -17,7 +17,7 @@ def _stateless(name: str, fn) -> Policy:
 
 def random_policy(cfg: EnvConfig) -> Policy:
     """Uniform random (v, omega) within the robot's bounds."""
-    lo, hi = jnp.array([cfg.v_min, -cfg.w_max]), jnp.array([cfg.v_max, cfg.w_max])
+    lo, hi = (jnp.asarray(b) for b in cfg.action_bounds)
     return _stateless("random", lambda obs, key: jax.random.uniform(key, (2,), minval=lo, maxval=hi))
 
 

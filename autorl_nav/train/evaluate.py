@@ -41,8 +41,7 @@ def rollouts(cfg: TrainConfig, actor: list, rules: EnvParams, world: World, scen
     episode), with the evaluation's noise keys; scale is the actor's (obs_dim,) input scale (None: obs_scale's)."""
     env = cfg.env
     scale = obs_scale(env) if scale is None else scale
-    policy = actor_policy(actor, scale, jnp.array([env.v_min, -env.w_max]), jnp.array([env.v_max, env.w_max]),
-                          "actor")
+    policy = actor_policy(actor, scale, *(jnp.asarray(b) for b in env.action_bounds), "actor")
     n = cfg.eval_episodes
     return rollout_batch(NavEnv(env), policy, rules, world, scenarios, episode_keys(n, seed),
                          jnp.broadcast_to(rules.max_steps, (n,)), cfg.eval_max_steps)

@@ -38,8 +38,7 @@ class Task(NamedTuple):
 
 def nav_task(env: NavEnv, world: World) -> Task:
     """The navigation env as a Task: params are its EnvParams; u maps linearly onto (v [m/s], omega [rad/s])."""
-    low = jnp.array([env.cfg.v_min, -env.cfg.w_max])
-    high = jnp.array([env.cfg.v_max, env.cfg.w_max])
+    low, high = (jnp.asarray(b) for b in env.cfg.action_bounds)
 
     def step(key, state, u, params):
         state, obs, reward, term, trunc, info = env.autoreset_step(key, state, to_env_action(u, low, high), params, world)

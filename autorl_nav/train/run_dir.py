@@ -236,7 +236,7 @@ class RunDir:
         from autorl_nav.policies.saved import save_policy
 
         env = self.cfg.env
-        low, high = np.array([env.v_min, -env.w_max]), np.array([env.v_max, env.w_max])
+        low, high = env.action_bounds
         actor, scale = jax.tree.map(np.asarray, learners.actor(self.cfg, jax.tree.map(lambda a: a[i], state)))
         task = {k: float(np.asarray(getattr(self.hp.env, k))[i]) for k in DEPLOY_PARAMS}
         return save_policy(self.root / "policies" / name, actor, scale, low, high, dataclasses.asdict(env),
