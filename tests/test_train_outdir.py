@@ -17,7 +17,9 @@ from autorl_nav.env.config import make_config
 from autorl_nav.train import loop
 from autorl_nav.train.checkpoint import CheckpointError
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, no_learning_warning, stack_hparams
+from autorl_nav.train import learners
 from autorl_nav.train.run_dir import RunDirError, RunDirWarning
+from tests.test_train_ppo import CFG as PPO_CFG, _hp as _ppo_hp  # PPO's run of the same shape: 80 steps a chunk
 
 CFG = TrainConfig(env=make_config("p2p"), n_envs=4, buffer_size=2_000, batch_size=32, updates_per_iter=1,
                   learning_starts=40, total_steps=320, iters_per_chunk=20, eval_every=160, eval_episodes=4,
@@ -28,8 +30,12 @@ def _hp(actor_lr=3e-4):
     return stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=actor_lr)])
 
 
-def _run(out, world, hp=None, **kw):
-    return loop.train(CFG, _hp() if hp is None else hp, jax.random.split(jax.random.key(0), 2), out_dir=out,
+LEARNERS = {"ddpg": (CFG, _hp), "ppo": (PPO_CFG, _ppo_hp)}
+
+
+def _run(out, world, hp=None, learner="ddpg", **kw):
+    cfg, make_hp = LEARNERS[learner]
+    return loop.train(cfg, make_hp() if hp is None else hp, jax.random.split(jax.random.key(0), 2), out_dir=out,
                       world=world, progress=False, **kw)
 
 
@@ -38,6 +44,13 @@ def finished(tmp_path_factory, room_world):
     """A finished run directory (trained into a directory that existed and was empty) and its result."""
     out = tmp_path_factory.mktemp("finished")
     return out, _run(out, room_world)
+
+
+@pytest.fixture(scope="module")
+def finished_ppo(tmp_path_factory, room_world):
+    """The same for PPO."""
+    out = tmp_path_factory.mktemp("finished_ppo")
+    return out, _run(out, room_world, learner="ppo")
 
 
 def _copy(finished, tmp_path):
@@ -92,9 +105,12 @@ def test_a_resume_without_checkpoint_of_another_config_is_refused(finished, tmp_
     assert _snapshot(run) == before
 
 
+@pytest.mark.parametrize("learner", ["ddpg", "ppo"])
 @pytest.mark.parametrize("killed_at, checkpoint", [(2, 0), (3, 160)], ids=["before-a-checkpoint", "after-one"])
 def test_a_killed_run_resumes_to_the_uninterrupted_run_without_duplicated_rows(
-        finished, tmp_path, room_world, monkeypatch, killed_at, checkpoint):
+        request, tmp_path, room_world, monkeypatch, killed_at, checkpoint, learner):
+    finished = request.getfixturevalue("finished" if learner == "ddpg" else "finished_ppo")
+    cfg = LEARNERS[learner][0]
     real_chunk, calls = loop._chunk, []
 
     def killed(*args):  # 80 steps a chunk, checkpoints at 160 and 320: killed with killed_at - 1 chunks logged
@@ -105,7 +121,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_run_without_duplicated_rows(
 
     monkeypatch.setattr(loop, "_chunk", killed)
     with pytest.raises(KeyboardInterrupt):
-        _run(tmp_path / "cut", room_world)
+        _run(tmp_path / "cut", room_world, learner=learner)
     monkeypatch.setattr(loop, "_chunk", real_chunk)
     logged = [(steps, agent) for steps in range(80, 80 * killed_at, 80) for agent in (0, 1)]
     assert _csv_steps(tmp_path / "cut" / "train.csv") == logged
@@ -113,12 +129,13 @@ def test_a_killed_run_resumes_to_the_uninterrupted_run_without_duplicated_rows(
     with warnings.catch_warnings():
         warnings.simplefilter("error", RunDirWarning)  # only a run without a checkpoint starts over
         if checkpoint:
-            resumed = _run(tmp_path / "cut", room_world, resume=True)
+            resumed = _run(tmp_path / "cut", room_world, resume=True, learner=learner)
         else:
             with pytest.warns(RunDirWarning, match="no checkpoint.*starting over"):
-                resumed = _run(tmp_path / "cut", room_world, resume=True)
+                resumed = _run(tmp_path / "cut", room_world, resume=True, learner=learner)
     assert resumed.eval_steps.tolist() == finished[1].eval_steps.tolist() == [160, 320]
-    for a, b in zip(jax.tree.leaves(finished[1].state.actor), jax.tree.leaves(resumed.state.actor)):
+    actors = [jax.vmap(lambda s: learners.actor(cfg, s))(r.state) for r in (finished[1], resumed)]
+    for a, b in zip(*map(jax.tree.leaves, actors)):
         assert np.array_equal(np.asarray(a), np.asarray(b))
     assert _csv_steps(tmp_path / "cut" / "train.csv") == _csv_steps(finished[0] / "train.csv")  # each step once
     assert _csv_steps(tmp_path / "cut" / "eval.csv") == [(160, 0), (160, 1), (320, 0), (320, 1)]

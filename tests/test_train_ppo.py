@@ -1,6 +1,6 @@
 """PPO through train(), as DDPG runs there: run directory, learning curves, TensorBoard, best and final policies
-that load and drive in NumPy alone, kill and resume to the uninterrupted run, the wall-clock budget, divergence,
-and the train command."""
+that load and drive in NumPy alone, the wall-clock budget, divergence, and the train command (kill and resume:
+tests/test_train_outdir.py, for both learners)."""
 
 import json
 
@@ -65,27 +65,6 @@ def test_a_saved_ppo_policy_is_its_deterministic_actor_in_numpy(finished, room_w
     from autorl_nav.train.ppo import normalize
 
     np.testing.assert_allclose(want, jnp.tanh(mlp(st.net.actor, normalize(st.obs_stats, obs))), atol=1e-5)
-
-
-def test_a_killed_ppo_run_resumes_to_the_uninterrupted_run(finished, tmp_path, room_world, monkeypatch):
-    real_chunk, calls = loop._chunk, []
-
-    def killed(*args):  # killed in its 4th chunk: the checkpoint at 160 steps is the one it resumes from
-        calls.append(1)
-        if len(calls) == 4:
-            raise KeyboardInterrupt
-        return real_chunk(*args)
-
-    monkeypatch.setattr(loop, "_chunk", killed)
-    with pytest.raises(KeyboardInterrupt):
-        _run(tmp_path / "cut", room_world)
-    monkeypatch.setattr(loop, "_chunk", real_chunk)
-    resumed = _run(tmp_path / "cut", room_world, resume=True)
-    assert resumed.eval_steps.tolist() == [160, 320]
-    for a, b in zip(jax.tree.leaves(finished[1].state.net), jax.tree.leaves(resumed.state.net)):
-        assert np.array_equal(np.asarray(a), np.asarray(b))
-    rows = [r.split(",")[:2] for r in (tmp_path / "cut" / "train.csv").read_text().splitlines()[1:]]
-    assert rows == [[str(s), str(a)] for s in (80, 160, 240, 320) for a in (0, 1)]  # each step once
 
 
 def test_a_wall_clock_budget_stops_a_ppo_run_after_an_evaluation(tmp_path, room_world):
