@@ -27,9 +27,11 @@ def _hp(lr=3e-4):
     return stack_hparams([make_ppo_hparams(make_params("p2p")), make_ppo_hparams(make_params("p2p"), lr=lr)])
 
 
-def _run(out, world, hp=None, **kw):
-    return loop.train(CFG, _hp() if hp is None else hp, jax.random.split(jax.random.key(0), 2), out_dir=out,
-                      world=world, progress=False, **kw)
+def _run(out, world, **kw):
+    """The run directory tests' runner (tests/test_train_outdir.py), for PPO."""
+    from tests.test_train_outdir import _run as run_either
+
+    return run_either(out, world, learner="ppo", **kw)
 
 
 @pytest.fixture(scope="module")
