@@ -99,3 +99,15 @@ def test_the_train_command_trains_ppo(tmp_path, capsys):
     assert json.loads((out / "config.json").read_text())["train"]["algo"] == "ppo"
     assert main(["train", "--algo", "ppo", "--n-envs", "10", "--minibatches", "3", "--out", str(tmp_path / "b")]) == 2
     assert "TrainConfig.minibatches" in capsys.readouterr().err and not (tmp_path / "b").exists()
+
+
+def test_a_saved_ppo_policy_exports_to_onnx_as_its_numpy_actor(finished, tmp_path):
+    import onnxruntime as ort
+
+    from autorl_nav.deploy.onnx_export import export_onnx
+
+    saved = load_policy(finished[0] / "policies" / "agent_0_best")
+    path = export_onnx(finished[0] / "policies" / "agent_0_best", tmp_path / "ppo.onnx")
+    obs = np.random.default_rng(0).uniform(0.0, 10.0, (64, saved.obs_dim)).astype(np.float32)
+    (action,) = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(["action"], {"obs": obs})
+    assert np.abs(action - saved.act(obs)).max() < 1e-5
