@@ -81,7 +81,8 @@ def test_buffer_size_help_gives_what_the_default_costs():
     train = _subparsers()["train"]
     text = " ".join(train.format_help().split())
     opt = {a.dest: a for a in train._actions}
-    cfg = make_train_config("p2p", n_envs=opt["n_envs"].default, buffer_size=opt["buffer_size"].default)
+    assert opt["n_envs"].default is None  # each learner's own: DDPG's (TrainConfig's) for the replay memory
+    cfg = make_train_config("p2p", buffer_size=opt["buffer_size"].default)
     env = make_config("p2p")
     per_agent = replay_bytes(cfg.n_envs, cfg.buffer_size // cfg.n_envs, env.frame_dim, env.history)
     per_transition = round(per_agent / cfg.buffer_size)
