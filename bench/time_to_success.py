@@ -1,8 +1,9 @@
-"""Time to success: hand-tuned DDPG (ours, a population of seeds) against SB3 DDPG on P2P in train_gdc3_wing.
+"""Time to success: our learners (DDPG, hand-tuned, and PPO; a population of seeds each) against SB3 DDPG on P2P in
+train_gdc3_wing.
 
 Prints one JSON line per method: held-out success against wall-clock time and env steps, the time to the
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
-bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--no-sb3] [--backend torch]
+bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--algo ddpg,ppo] [--no-sb3] [--backend torch]
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
                                        [--target-noise 0.2] [--n-step 1] [--buffer-size 200000] [--sb3-seed 1] [--sb3-threads 1]
                                        [--sb3-nets stock] [--sb3-envs 1] [--sb3-preact-penalty]
@@ -27,13 +28,14 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from autorl_nav.env.config import eval_params  # noqa: E402
+from autorl_nav.env.config import eval_params, make_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
 from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
 from autorl_nav.train.widths import NetworkWidths, parse_widths  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
 from autorl_nav.train.loop import train, worlds  # noqa: E402
+from autorl_nav.train.ppo import make_ppo_hparams  # noqa: E402
 from smoke import HELP, SMOKE, TRAIN  # noqa: E402
 
 TARGET = 0.54  # the paper's hand-tuned P2P training objective
@@ -41,6 +43,8 @@ MAP = "train_gdc3_wing"
 EVAL_EPISODES, EVAL_STEPS = (TRAIN["eval_episodes"], TRAIN["eval_max_steps"]) if SMOKE else (100, 500)  # held-out
 # episodes per evaluation of each method, SB3's episode limit [steps]
 SMOKE_TRAIN = {k: v for k, v in TRAIN.items() if k not in ("total_steps", "eval_every")} if SMOKE else {}
+SMOKE_PPO = dict(n_envs=8, rollout_steps=8, minibatches=2, iters_per_chunk=1,  # 64 steps a chunk
+                 eval_max_steps=TRAIN["eval_max_steps"]) if SMOKE else {}
 
 
 def first_time(points: list[tuple[float, int, float]], target: float):
@@ -61,36 +65,44 @@ def defaults_suffix(n_step: int, buffer_size: int) -> str:
             + (f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else ""))
 
 
+def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_size: int, target_noise: float):
+    """(TrainConfig overrides, one agent's hparams) of a learner: DDPG's replay and update settings, or PPO's
+    defaults (they have no replay memory; the others are DDPG's)."""
+    if algo == "ppo":
+        return {"algo": "ppo", **SMOKE_PPO}, make_ppo_hparams(make_params("p2p", preset))
+    return ({**dict(update_backend=backend, n_step=n_step, buffer_size=buffer_size), **SMOKE_TRAIN},
+            make_hparams("p2p", preset, target_noise=target_noise))
+
+
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
              widths: NetworkWidths | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
-             buffer_size: int = TrainConfig.buffer_size, checkpoint_every_s: float | None = 600.0) -> list[dict]:
-    """One DDPG population holding `seeds` agents per preset (the presets share every static setting, so they train
+             buffer_size: int = TrainConfig.buffer_size, checkpoint_every_s: float | None = 600.0,
+             algo: str = "ddpg") -> list[dict]:
+    """One population of the learner `algo` holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
     seeds). Wall-clock is that of the whole population, checkpoint writes included (checkpoint_every_s as
     train()'s; the runs until 2026-12-22 afternoon wrote one, replay memories included, at every evaluation)."""
-    cfgs = {make_train_config("p2p", p, widths, **{**dict(map=MAP, total_steps=eval_every if SMOKE else 10**9,
-                                                  eval_every=eval_every, eval_episodes=EVAL_EPISODES,
-                                                  update_backend=backend, n_step=n_step, buffer_size=buffer_size),
-                                           **SMOKE_TRAIN})
-            for p in presets}
+    settings = {p: learner_settings(algo, p, backend, n_step, buffer_size, target_noise) for p in presets}
+    base = dict(map=MAP, total_steps=eval_every if SMOKE else 10**9, eval_every=eval_every, eval_episodes=EVAL_EPISODES)
+    cfgs = {make_train_config("p2p", p, widths, **{**base, **settings[p][0]}) for p in presets}
     if len(cfgs) != 1:
         raise SystemExit(f"presets {presets} differ in static settings; run them one at a time")
     cfg = cfgs.pop()
-    hp = stack_hparams([make_hparams("p2p", p, target_noise=target_noise) for p in presets for _ in range(seeds)])
+    hp = stack_hparams([settings[p][1] for p in presets for _ in range(seeds)])
     keys = jax.vmap(jax.random.key)(jnp.arange(len(presets) * seeds))
     with tempfile.TemporaryDirectory() as tmp:
         res = train(cfg, hp, keys, out_dir=tmp, max_wall_s=minutes * 60, checkpoint_every_s=checkpoint_every_s)
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
-    suffix = ("" if backend == "jax" else f"-{backend}") + widths_suffix(widths) + (
-        f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size)
+    suffix = widths_suffix(widths) if algo == "ppo" else ("" if backend == "jax" else f"-{backend}") + widths_suffix(
+        widths) + (f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size)
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
         points = [(wall[int(s)], int(s), float(v)) for s, v in zip(res.eval_steps, per_seed.mean(1))]
-        out.append({"method": f"ours-ddpg-{preset}{suffix}", "seeds": seeds, "population": len(presets) * seeds,
+        out.append({"method": f"ours-{algo}-{preset}{suffix}", "seeds": seeds, "population": len(presets) * seeds,
                     "points": points, "final_success_std": float(per_seed[-1].std()),
                     "final_per_seed": per_seed[-1].tolist(), "best_per_seed": per_seed.max(0).tolist(),
                     "curve_per_seed": per_seed.T.round(3).tolist()})
@@ -191,6 +203,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--eval-every", type=int, default=25_000)
     p.add_argument("--presets", default="default,paper")
+    p.add_argument("--algo", default="ddpg", help="our learners, one after the other: ddpg, ppo or ddpg,ppo")
     p.add_argument("--no-sb3", action="store_true")
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
@@ -214,11 +227,15 @@ def main() -> None:
     if args.smoke:
         args.seeds, args.presets, args.minutes, args.eval_every = 1, "default", 0.01, 64  # one chunk of 8 envs
     widths = parse_widths(args.widths)
+    if set(args.algo.split(",")) - {"ddpg", "ppo"}:
+        raise SystemExit(f"--algo: ddpg, ppo or both (ddpg,ppo), got {args.algo!r}")
     if args.ours_from:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
     else:
-        results = run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend, widths,
-                           args.target_noise, args.n_step, args.buffer_size, 60 * args.checkpoint_minutes)
+        results = [r for algo in args.algo.split(",")
+                   for r in run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend,
+                                     widths, args.target_noise, args.n_step, args.buffer_size,
+                                     60 * args.checkpoint_minutes, algo)]
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads,
                                args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty, args.buffer_size))
