@@ -1,5 +1,5 @@
-"""train(cfg, hparams, key) -> TrainResult: compiled chunks of a learner (DDPG or PPO) for a whole population, with held-out
-evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies."""
+"""train(cfg, hparams, key) -> TrainResult: compiled chunks of a learner (DDPG or PPO) for a whole population, with
+held-out evaluations, learning curves (CSV + TensorBoard), checkpoints and saved policies."""
 
 from __future__ import annotations
 
@@ -153,7 +153,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         state = placed_like(loaded, state)
     if run is not None:
         run.begin()
-    advise_huge_pages(learners.replay_memory(state))  # kept for the whole run: every chunk donates the state, so buffers stay put
+    advise_huge_pages(learners.replay_memory(state))  # for the whole run: chunks donate the state, buffers stay put
     per_chunk = cfg.iters_per_chunk * cfg.steps_per_iter
     n_chunks = -(-cfg.total_steps // per_chunk)
     done_chunks = int(np.asarray(state.steps)[0]) // per_chunk

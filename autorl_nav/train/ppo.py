@@ -41,7 +41,8 @@ def nav_task(env: NavEnv, world: World) -> Task:
     low, high = (jnp.asarray(b) for b in env.cfg.action_bounds)
 
     def step(key, state, u, params):
-        state, obs, reward, term, trunc, info = env.autoreset_step(key, state, to_env_action(u, low, high), params, world)
+        action = to_env_action(u, low, high)
+        state, obs, reward, term, trunc, info = env.autoreset_step(key, state, action, params, world)
         return state, obs, reward, term, trunc, info.success
 
     return Task(obs_dim=env.cfg.obs_dim, act_dim=2, reset=lambda key, params: env.reset(key, params, world), step=step)
@@ -192,11 +193,12 @@ def init_ppo(cfg: PPOConfig, task: Task, hp: PPOHparams, key: jax.Array) -> PPOS
     k_a, k_c, k_env, k_run = jax.random.split(key, 4)
     net = Net(actor=init_mlp(k_a, (task.obs_dim, *cfg.actor_widths, task.act_dim), final_scale=0.01),
               log_std=jnp.full(task.act_dim, hp.init_log_std),
-              critic=init_mlp(k_c, (task.obs_dim, *cfg.critic_widths, 1), final_scale=1.0 / max(cfg.critic_widths[-1], 1) ** 0.5))
+              critic=init_mlp(k_c, (task.obs_dim, *cfg.critic_widths, 1), final_scale=1.0 / cfg.critic_widths[-1] ** 0.5))
     env_state, obs = jax.vmap(task.reset, in_axes=(0, None))(jax.random.split(k_env, cfg.n_envs), hp.env)
     stats = ObsStats(mean=jnp.zeros(task.obs_dim), var=jnp.ones(task.obs_dim), count=jnp.float32(0.0))
     return PPOState(net=net, opt=_ADAM.init(net), obs_stats=stats, env=env_state, obs=obs,
-                    done=jnp.zeros(cfg.n_envs, bool), ep_return=jnp.zeros(cfg.n_envs), key=k_run, steps=jnp.int32(0), updates=jnp.int32(0),
+                    done=jnp.zeros(cfg.n_envs, bool), ep_return=jnp.zeros(cfg.n_envs), key=k_run,
+                    steps=jnp.int32(0), updates=jnp.int32(0),
                     diverged=jnp.bool_(False))
 
 
@@ -269,7 +271,8 @@ def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
-def learn(cfg: PPOConfig, hp: PPOHparams, st: PPOState, roll: Rollout, last_value: jax.Array) -> tuple[PPOState, jax.Array]:
+def learn(cfg: PPOConfig, hp: PPOHparams, st: PPOState, roll: Rollout,
+          last_value: jax.Array) -> tuple[PPOState, jax.Array]:
     """epochs x minibatches Adam steps on one rollout (each applied only while losses and parameters stay finite;
     else the agent is marked diverged). Returns (state, (3,) mean policy loss, value loss, entropy)."""
     adv, ret = gae(hp, roll, last_value)
@@ -295,7 +298,8 @@ def learn(cfg: PPOConfig, hp: PPOHparams, st: PPOState, roll: Rollout, last_valu
 
         return jax.lax.scan(minibatch, carry, order)
 
-    (net, opt, diverged), parts = jax.lax.scan(epoch, (st.net, st.opt, st.diverged), jax.random.split(k_perm, cfg.epochs))
+    start = (st.net, st.opt, st.diverged)
+    (net, opt, diverged), parts = jax.lax.scan(epoch, start, jax.random.split(k_perm, cfg.epochs))
     st = st._replace(net=net, opt=opt, diverged=diverged, key=key, updates=st.updates + ~diverged)
     return st, parts.reshape(-1, 3).mean(0)
 

@@ -25,7 +25,7 @@ EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
 BEST_POLICY = "agent_{}_best"  # policies/<name>: an agent's actor at its best held-out evaluation
 RUN_FILES = (*TRAINING_RUN_FILES, "summary.json", "policies", "tb")  # any of them: the directory holds a run
 STALE_TEMPS = tuple(f".{name}.*.tmp" for name in ("checkpoint.npz", "checkpoint.json", "config.json", "summary.json",
-                                                 "train.csv", "eval.csv")) + ("policies/.agent_*.tmp",)  # left by killed writes
+                                                 "train.csv", "eval.csv")) + ("policies/.agent_*.tmp",)  # killed writes
 
 
 class RunDirError(ValueError):
