@@ -109,7 +109,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
                  if getattr(args, k) is not None}
     if args.trials is not None:
         overrides.update(phase1_trials=args.trials, phase2_trials=args.trials)
-    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, **overrides),
+    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, args.algo, **overrides),
                               out_dir=str(out), storage=args.storage, study=args.study, seed=args.seed,
                               ranges=dict(parse_range(r) for r in args.range), phase2_objective=args.phase2_objective,
                               backend=args.backend, resume=args.resume, widths=widths,
@@ -306,10 +306,13 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--lr", type=float, help="PPO: Adam learning rate (default 3e-4)")
     tr.set_defaults(fn=_cmd_train)
     se = sub.add_parser("search", help="AutoRL: search the reward (phase 1), then the network widths (phase 2)")
+    se.add_argument("--algo", choices=("ddpg", "ppo"), default="ddpg",
+                    help="the learner every trial trains: ddpg (the paper's) or ppo (docs/search.md: each preset's "
+                         "budget per learner)")
     se.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
     se.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
     se.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
-                    help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster)")
+                    help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster; DDPG only)")
     se.add_argument("--storage", help="Optuna storage URL (default: sqlite file study.db in --out)")
     se.add_argument("--ephemeral-storage", action="store_true",
                     help="allow a --storage that keeps nothing (sqlite:// in memory): its trials are lost at the end")

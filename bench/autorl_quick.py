@@ -4,8 +4,9 @@ Prints one JSON line: wall-clock, trials, trials per hour, the best policy's tru
 trial's, both re-evaluated on the same fresh held-out episodes, with standard errors. Appends it to
 bench/out/autorl_<preset>.jsonl and keeps the search directory in bench/out/autorl_<preset>[_pf][_halving<ETA>]/
 (plots, trials.csv). With --halving ETA the search runs successive halving and the line says how many env steps it
-trained. Usage: python bench/autorl_quick.py [--preset quick|standard] [--task p2p|pf] [--widths A/E/J] [--workers 1]
-[--seed 0] [--halving ETA] [--smoke]
+trained. With --algo ppo every trial trains PPO with the preset's PPO budget (search/presets.py), into
+bench/out/autorl_<preset>_ppo/. Usage: python bench/autorl_quick.py [--preset quick|standard] [--algo ddpg|ppo]
+[--task p2p|pf] [--widths A/E/J] [--workers 1] [--seed 0] [--halving ETA] [--smoke]
 (--smoke: a tiny search of the preset's shape, 4 reward trials and 1 width trial of a few hundred steps, in a temporary
 folder; nothing is appended)
 """
@@ -39,6 +40,7 @@ def main() -> None:
     """Run the search in a fresh directory and print its figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="quick")
+    ap.add_argument("--algo", default="ddpg", choices=("ddpg", "ppo"), help="the learner every trial trains")
     ap.add_argument("--task", default="p2p")
     ap.add_argument("--map", default="train_gdc3_wing")
     ap.add_argument("--workers", type=int, default=1)
@@ -49,12 +51,13 @@ def main() -> None:
     args = ap.parse_args()
     if args.smoke:
         with tempfile.TemporaryDirectory() as tmp:
-            run(args, Path(tmp) / "search", get_preset(args.preset, halving=args.halving, **SMOKE_PRESET))
+            run(args, Path(tmp) / "search", get_preset(args.preset, args.algo, halving=args.halving, **SMOKE_PRESET))
         return
     task = "" if args.task == "p2p" else f"_{args.task}"
-    out = ROOT / "bench" / "out" / f"autorl_{args.preset}{task}{f'_halving{args.halving}' if args.halving > 1 else ''}"
+    algo = "" if args.algo == "ddpg" else f"_{args.algo}"
+    out = ROOT / "bench" / "out" / f"autorl_{args.preset}{task}{algo}{f'_halving{args.halving}' if args.halving > 1 else ''}"
     shutil.rmtree(out, ignore_errors=True)
-    line = run(args, out, get_preset(args.preset, halving=args.halving))
+    line = run(args, out, get_preset(args.preset, args.algo, halving=args.halving))
     with (ROOT / "bench" / "out" / f"autorl_{args.preset}.jsonl").open("a") as f:
         f.write(json.dumps(line) + "\n")
 
@@ -70,7 +73,7 @@ def run(args, out: Path, preset) -> dict:
         executor.close()
     n = settings.preset.phase1_trials + settings.preset.phase2_trials
     w1, w2 = summary["phase1"], summary["phase2"]
-    line = {"preset": args.preset, "task": args.task, "map": args.map, "workers": args.workers, "seed": args.seed,
+    line = {"preset": args.preset, "algo": args.algo, "task": args.task, "map": args.map, "workers": args.workers, "seed": args.seed,
             "halving": args.halving, "widths": args.widths, "env_steps_trained": summary["env_steps_trained"],
             "env_steps_without_halving": summary["env_steps_without_halving"],
             "wall_s": summary["wall_s_this_run"], "trials": n,

@@ -2,7 +2,7 @@
 process itself never trains: a long-lived process that had compiled many JAX programs crashed inside XLA):
 
 python -m tests.search_job OUT [STORAGE_URL|-] [--study NAME] [--resume] [--halving] [--ray | --workers N]
-                           [--seed S] [--phase1-only] [--flaky] [--quick]
+                           [--seed S] [--phase1-only] [--flaky] [--quick] [--ppo]
 
 OUT gets the room's map, the default SQLite storage (unless STORAGE_URL) and the search's outputs; summary.json
 once both phases are done."""
@@ -37,6 +37,10 @@ TINY = get_preset("quick", phase1_trials=5, phase2_trials=2, generation=4, popul
 # the same with successive halving: every generation trains at 600 steps, keeps the best half, trains those to 1,200;
 # each phase's winner is judged over 2 training seeds (its own and one retrained)
 TINY_HALVING = dataclasses.replace(TINY, halving=2, rungs=1, reeval_seeds=2)
+# the tiny search with PPO: 2 evaluations of one chunk (2 rollouts of 8 environments x 64 steps) each
+TINY_PPO = get_preset("quick", "ppo", phase1_trials=5, phase2_trials=2, generation=4, population=4, steps=2_048,
+                      n_envs=8, eval_every=1_024, eval_episodes=8, eval_max_steps=100, reeval_top=1,
+                      reeval_episodes=16)
 # narrow width ranges keep phase 2's compiles small
 RANGES = {f"{f}.{i}": (4, 24) for f, n in (("actor_widths", 3), ("critic_embed", 2), ("critic_joint", 2))
           for i in range(n)}
@@ -87,6 +91,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--study", default="autorl", help="study name prefix")
     p.add_argument("--resume", action="store_true", help="continue the stored search")
     p.add_argument("--halving", action="store_true", help="TINY_HALVING instead of TINY")
+    p.add_argument("--ppo", action="store_true", help="TINY_PPO instead of TINY: every trial trains PPO")
     p.add_argument("--ray", action="store_true", help="jobs on a local Ray cluster")
     p.add_argument("--workers", type=int, default=1, help="LocalExecutor(N) (1: jobs in this process)")
     p.add_argument("--seed", type=int, default=0)
@@ -112,7 +117,7 @@ def main(argv: list[str] | None = None) -> None:
                            storage=storage, study=args.study, seed=args.seed, resume=args.resume)
     else:
         s = settings(args.out, room_yaml(args.out), storage, args.resume, study=args.study, seed=args.seed,
-                     preset=TINY_HALVING if args.halving else TINY)
+                     preset=TINY_PPO if args.ppo else TINY_HALVING if args.halving else TINY)
     if args.flaky:
         make_flaky()
     if args.ray:  # in a process of its own: Ray's threads stay out of the test process

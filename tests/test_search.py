@@ -259,6 +259,34 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
         optuna.load_study(study_name="autorl-phase1", storage=f"sqlite:///{out / 'study.db'}").user_attrs["reeval"])
 
 
+@pytest.mark.slow
+def test_a_ppo_search_trains_and_judges_ppo_trials(tmp_path):
+    """--algo ppo: every trial of both phases trains PPO, with the preset's PPO budget; the winner is PPO's."""
+    summary = search(tmp_path, "--ppo")
+    assert summary["algo"] == "ppo"
+    got = trials(tmp_path)
+    assert len(got) == 7 and all(state == "COMPLETE" for state, *_ in got.values())
+    for run in sorted((tmp_path / "trials").glob("phase*/gen*")):
+        doc = json.loads((run / "config.json").read_text())
+        assert doc["train"]["algo"] == "ppo" and doc["train"]["n_envs"] == search_job.TINY_PPO.n_envs, run
+        assert (run / "train.csv").read_text().splitlines()[0].endswith("policy_loss,value_loss,entropy")
+    assert json.loads((tmp_path / "best_policy.json").read_text())["meta"]["algo"] == "ppo"
+    assert summary["env_steps_trained"] == 7 * search_job.TINY_PPO.steps
+
+
+def test_every_preset_names_its_learner_and_the_paper_preset_only_ddpg():
+    for name in ("quick", "standard"):
+        ddpg, ppo = get_preset(name), get_preset(name, "ppo")
+        assert (ddpg.algo, ppo.algo) == ("ddpg", "ppo")
+        assert (ppo.phase1_trials, ppo.phase2_trials, ppo.generation) == (
+            ddpg.phase1_trials, ddpg.phase2_trials, ddpg.generation)  # the same search, another learner's budget
+        cfg, hp = trial_setup("p2p", "train_gdc3_wing", ppo, seeded_point(search_spaces("p2p")[1]))
+        assert cfg.algo == "ppo" and cfg.n_envs == ppo.n_envs and hasattr(hp, "clip_eps")
+        assert cfg.total_steps % cfg.steps_per_iter == 0 and ppo.eval_every % cfg.steps_per_iter == 0
+    with pytest.raises(ValueError, match="trains ddpg only"):
+        get_preset("paper", "ppo")
+
+
 # --- bad input ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("args, words", [
     (["--map", "no_such_building"], "unknown map name"),
@@ -271,6 +299,8 @@ def test_a_search_writes_its_trials_policies_and_figures(reference):
     (["--widths", "50,20/50,20/10,10"], "TrainConfig.actor_widths out of range"),
     (["--widths", "50,20,x/50,20/10"], "widths must read"),
     (["--widths", "50,20,1000/50,20/10,10"], "actor_widths.2: 4:256 excludes the hand-tuned value 1000"),
+    (["--preset", "paper", "--algo", "ppo"], "search preset 'paper' trains ddpg only"),
+    (["--algo", "ppo", "--backend", "torch"], "runs DDPG's updates only"),
 ])
 def test_bad_search_input_fails_before_training_and_writes_nothing(tmp_path, args, words):
     out = tmp_path / "search"

@@ -69,6 +69,29 @@ def test_a_saved_ppo_policy_is_its_deterministic_actor_in_numpy(finished, room_w
     np.testing.assert_allclose(want, jnp.tanh(mlp(st.net.actor, normalize(st.obs_stats, obs))), atol=1e-5)
 
 
+def test_the_search_rejudges_a_ppo_policy_with_its_own_input_scale(finished):
+    """run_reeval (a search winner's judging) rolls a saved PPO actor out with its saved input scale, which holds
+    the observation normalization; with the DDPG actors' fixed scale the same layers drive otherwise."""
+    from dataclasses import replace
+
+    from autorl_nav.policies.networks import obs_scale, params_of
+    from autorl_nav.search.trials import REEVAL_SEED, ReevalJob, run_reeval
+    from autorl_nav.train.evaluate import eval_scenarios, evaluate
+
+    out, _ = finished
+    cfg, params = replace(CFG, eval_episodes=8), make_params("p2p")
+    path = out / "policies" / "agent_1.npz"
+    got = run_reeval(ReevalJob(cfg, {k: np.asarray(v) for k, v in params._asdict().items()}, str(path), 0))
+    saved = load_policy(path)
+    world = loop.worlds(cfg)[1]
+    scenarios = eval_scenarios(cfg, params, world, REEVAL_SEED)
+    judge = jax.jit(evaluate, static_argnums=(0, 5))
+    own, fixed = (judge(cfg.for_eval(), params_of(saved.layers), params, world, scenarios, REEVAL_SEED,
+                        jnp.asarray(scale)) for scale in (saved.obs_scale, obs_scale(cfg.env)))
+    assert got["shaped_return"] == pytest.approx(float(own.shaped_return), rel=1e-5)
+    assert float(fixed.shaped_return) != pytest.approx(float(own.shaped_return), rel=1e-5)
+
+
 def test_a_wall_clock_budget_stops_a_ppo_run_after_an_evaluation(tmp_path, room_world):
     result = _run(tmp_path / "short", room_world, max_wall_s=0.0)
     assert result.eval_steps.tolist() == [80]  # the first chunk, then its evaluation, then stop

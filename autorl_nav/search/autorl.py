@@ -58,6 +58,8 @@ class SearchSettings:
             raise ValueError(f"backend must be one of {UPDATE_BACKENDS}, got {self.backend!r}")
         if self.backend == "torch" and importlib.util.find_spec("torch") is None:  # else every trial would fail
             raise ValueError("--backend torch needs PyTorch: pip install 'autorl-nav[torch]' (the CPU build)")
+        if self.backend == "torch" and self.preset.algo != "ddpg":
+            raise ValueError(f"--backend torch runs DDPG's updates only, not --algo {self.preset.algo}")
 
     @property
     def storage_url(self) -> str:
@@ -129,7 +131,8 @@ class Search:
         """What a study's trials were made from; a resumed study must match it exactly. How its winner is judged
         (JUDGING) is left out: a finished phase can be judged again with more seeds or episodes."""
         s = self.s
-        preset = {k: v for k, v in asdict(s.preset).items() if k not in JUDGING}
+        preset = {k: v for k, v in asdict(s.preset).items() if k not in JUDGING
+                  and not (k == "algo" and v == "ddpg")}  # (a study stored before --algo has no such key)
         widths = {"widths": asdict(s.widths)} if s.widths else {}  # (a study stored before --widths has no such key)
         return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": preset, "seed": s.seed,
                                       "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
@@ -261,7 +264,7 @@ class Search:
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
         write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
         studies = list(phase_studies(self.storage, self.s.study).values())
-        summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name,
+        summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name, "algo": self.s.preset.algo,
                    "env_steps_trained": sum(steps_trained(st, self.s.preset.rung_steps) for st in studies),
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,

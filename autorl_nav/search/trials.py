@@ -100,11 +100,12 @@ def run_reeval(job: ReevalJob) -> dict:
     from autorl_nav.train.evaluate import eval_scenarios, evaluate
     from autorl_nav.train.loop import worlds
 
-    layers = params_of(load_policy(job.policy).layers)
+    policy = load_policy(job.policy)  # its own input scale: a PPO actor's holds the observation normalization
     params = EnvParams(**{k: jnp.asarray(v) for k, v in job.env_params.items()})
     world = worlds(job.cfg)[1]
     scenarios = eval_scenarios(job.cfg, params, world, REEVAL_SEED)
-    ev = jax.jit(evaluate, static_argnums=(0, 5))(job.cfg.for_eval(), layers, params, world, scenarios, REEVAL_SEED)
+    ev = jax.jit(evaluate, static_argnums=(0, 5))(job.cfg.for_eval(), params_of(policy.layers), params, world,
+                                                  scenarios, REEVAL_SEED, jnp.asarray(policy.obs_scale))
     return {"number": job.number, **{k: float(getattr(ev, k)) for k in ("objective", "objective_se", "success",
                                                                          "shaped_return")}}
 
