@@ -53,18 +53,29 @@ def _uniform_arrays(keys: jax.Array, shapes: list[tuple[int, ...]], bounds: np.n
     return [rows[i, :int(np.prod(s))].reshape(s) for i, s in enumerate(shapes)]
 
 
-def mlp(layers: Params, x: jax.Array) -> jax.Array:
-    """ReLU between layers, linear output."""
+LAYER_NORM_EPS = 1e-5
+
+
+def layer_norm(h: jax.Array, axis: int, on: bool) -> jax.Array:
+    """h standardized over its feature axis (LayerNorm without a learned gain or bias) when on, else h."""
+    if not on:
+        return h
+    mean = h.mean(axis, keepdims=True)
+    return (h - mean) * jax.lax.rsqrt(((h - mean) ** 2).mean(axis, keepdims=True) + LAYER_NORM_EPS)
+
+
+def mlp(layers: Params, x: jax.Array, norm: bool = False) -> jax.Array:
+    """ReLU between layers (each hidden pre-activation layer-normalized if norm), linear output."""
     for layer in layers[:-1]:
-        x = jax.nn.relu(x @ layer["w"] + layer["b"])
+        x = jax.nn.relu(layer_norm(x @ layer["w"] + layer["b"], -1, norm))
     return x @ layers[-1]["w"] + layers[-1]["b"]
 
 
-def mlp_features_first(layers: Params, xt: jax.Array) -> jax.Array:
-    """(n_out, B) = mlp(layers, xt.T).T for (n_in, B) inputs: the same layers with the features first, the layout
-    in which XLA's CPU matmuls run the paper's narrow layers fastest (the training update uses it)."""
+def mlp_features_first(layers: Params, xt: jax.Array, norm: bool = False) -> jax.Array:
+    """(n_out, B) = mlp(layers, xt.T, norm).T for (n_in, B) inputs: the same layers with the features first, the
+    layout in which XLA's CPU matmuls run the paper's narrow layers fastest (the training update uses it)."""
     for layer in layers[:-1]:
-        xt = jax.nn.relu(jnp.einsum("io,ib->ob", layer["w"], xt) + layer["b"][:, None])
+        xt = jax.nn.relu(layer_norm(jnp.einsum("io,ib->ob", layer["w"], xt) + layer["b"][:, None], 0, norm))
     return jnp.einsum("io,ib->ob", layers[-1]["w"], xt) + layers[-1]["b"][:, None]
 
 
@@ -98,17 +109,17 @@ def init_critic(key: jax.Array, obs_dim: int, embed: tuple[int, ...], joint: tup
     return {"embed": emb, "joint": joint}
 
 
-def critic_apply(params: dict, obs: jax.Array, action: jax.Array, scale: jax.Array) -> jax.Array:
-    """(...,) Q for scaled observations and normalized actions."""
-    h = jax.nn.relu(mlp(params["embed"], obs * scale)) if params["embed"] else obs * scale
-    return mlp(params["joint"], jnp.concatenate([h, action], -1))[..., 0]
+def critic_apply(params: dict, obs: jax.Array, action: jax.Array, scale: jax.Array, norm: bool = False) -> jax.Array:
+    """(...,) Q for scaled observations and normalized actions (every hidden layer layer-normalized if norm)."""
+    h = jax.nn.relu(layer_norm(mlp(params["embed"], obs * scale, norm), -1, norm)) if params["embed"] else obs * scale
+    return mlp(params["joint"], jnp.concatenate([h, action], -1), norm)[..., 0]
 
 
-def critic_features_first(params: dict, obs_t: jax.Array, action_t: jax.Array) -> jax.Array:
-    """(B,) Q = critic_apply(params, obs_t.T, action_t.T, 1.0) for (obs_dim, B) scaled observations and (act_dim, B)
-    normalized actions, computed with the features first (mlp_features_first)."""
-    h = jax.nn.relu(mlp_features_first(params["embed"], obs_t)) if params["embed"] else obs_t
-    return mlp_features_first(params["joint"], jnp.concatenate([h, action_t], 0))[0]
+def critic_features_first(params: dict, obs_t: jax.Array, action_t: jax.Array, norm: bool = False) -> jax.Array:
+    """(B,) Q = critic_apply(params, obs_t.T, action_t.T, 1.0, norm) for (obs_dim, B) scaled observations and
+    (act_dim, B) normalized actions, computed with the features first (mlp_features_first)."""
+    h = jax.nn.relu(layer_norm(mlp_features_first(params["embed"], obs_t, norm), 0, norm)) if params["embed"] else obs_t
+    return mlp_features_first(params["joint"], jnp.concatenate([h, action_t], 0), norm)[0]
 
 
 def to_env_action(u: jax.Array, low: jax.Array, high: jax.Array) -> jax.Array:

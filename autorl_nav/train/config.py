@@ -16,6 +16,9 @@ from autorl_nav.train.widths import PAPER_WIDTHS, NetworkWidths
 
 ALGOS = ("ddpg", "ppo")  # the learners train() runs: the paper's DDPG (train/ddpg.py), PPO (train/ppo.py)
 PPO_FIELDS = ("algo", "rollout_steps", "epochs", "minibatches", "value_clip")  # left out of a DDPG run's files
+# DDPG's options beyond the paper (TD3, Fujimoto et al. 2018; LayerNorm in the critic, as in FastTD3 and CrossQ): a
+# run's files name them only where they differ from these, the paper's DDPG (files read as before they came)
+DDPG_OPTIONS = dict(twin_critics=False, policy_delay=1, critic_layernorm=False)
 PPO_DEFAULTS = dict(n_envs=256, iters_per_chunk=2)  # a chunk: 2 rollouts of 256 x 64 env steps, about 1 s on 2 cores
 UPDATE_BACKENDS = ("jax", "torch")
 REPLAY_DTYPES = ("float16", "float32")
@@ -44,6 +47,9 @@ class TrainConfig:
     eval_episodes: int = 64  # held-out episodes per evaluation
     eval_max_steps: int = 500  # evaluation episode limit [steps]
     update_backend: str = "jax"  # DDPG: "jax" compiles the whole chunk; "torch": updates in PyTorch (bench/experiments)
+    twin_critics: bool = False  # DDPG: two critics, the TD target from the smaller target Q (TD3's clipped double Q)
+    policy_delay: int = 1  # DDPG: the actor and the targets update every this many critic updates (TD3: 2)
+    critic_layernorm: bool = False  # DDPG: every hidden layer of the critic layer-normalized (no learned gain, bias)
     bias_init: str = "fan_in"  # hidden-layer biases at init: "fan_in" uniform +-1/sqrt(fan-in), "zero" (TF-Agents)
     rollout_steps: int = 64  # PPO: steps of every environment per rollout (an iteration: n_envs x this env steps)
     epochs: int = 4  # PPO: passes over each rollout
@@ -70,6 +76,7 @@ class TrainConfig:
             "update_backend": self.update_backend in UPDATE_BACKENDS,
             "bias_init": self.bias_init in BIAS_INITS,
             "algo": self.algo in ALGOS and (self.algo == "ddpg" or self.update_backend == "jax"),
+            "policy_delay": self.policy_delay >= 1,
             "rollout_steps": self.rollout_steps >= 1,
             "epochs": self.epochs >= 1,
             "minibatches": self.minibatches >= 1 and (self.n_envs * self.rollout_steps) % self.minibatches == 0,
@@ -77,6 +84,10 @@ class TrainConfig:
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"TrainConfig.{name} out of range: {getattr(self, name)!r}")
+        changed = [k for k, v in DDPG_OPTIONS.items() if getattr(self, k) != v]
+        if changed and (self.algo != "ddpg" or self.update_backend != "jax"):
+            raise ValueError(f"TrainConfig.{changed[0]} is an option of DDPG's JAX update only, not of algo "
+                             f"{self.algo!r} with update_backend {self.update_backend!r}")
 
     def for_chunk(self) -> TrainConfig:
         """The static argument of the compiled init and chunk: this config with what they never read (the budget,

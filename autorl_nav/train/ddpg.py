@@ -23,7 +23,7 @@ class AgentState(NamedTuple):
     """Everything one agent carries from iteration to iteration."""
 
     actor: list  # actor layers
-    critic: dict  # critic {"embed", "joint"}
+    critic: dict  # critic {"embed", "joint"}; with twin_critics each leaf has a leading (2,) axis
     actor_target: list
     critic_target: dict
     actor_opt: optax.OptState
@@ -61,7 +61,9 @@ def init_agent(cfg: TrainConfig, hp: Hparams, world: World, key: jax.Array) -> A
     k_a, k_c, k_env, k_run = jax.random.split(key, 4)
     widths = cfg.widths
     actor = init_actor(k_a, cfg.env.obs_dim, widths.actor_widths, bias_init=cfg.bias_init)
-    critic = init_critic(k_c, cfg.env.obs_dim, widths.critic_embed, widths.critic_joint, bias_init=cfg.bias_init)
+    make_critic = lambda k: init_critic(k, cfg.env.obs_dim, widths.critic_embed, widths.critic_joint,
+                                        bias_init=cfg.bias_init)
+    critic = jax.vmap(make_critic)(jax.random.split(k_c, 2)) if cfg.twin_critics else make_critic(k_c)
     env_state, obs = jax.vmap(env.reset, in_axes=(0, None, None))(jax.random.split(k_env, cfg.n_envs), hp.env, world)
     return AgentState(actor=actor, critic=critic, actor_target=actor, critic_target=critic,
                       actor_opt=_ADAM.init(actor), critic_opt=_ADAM.init(critic), env=env_state, obs=obs,
@@ -97,21 +99,35 @@ def network_inputs(cfg: TrainConfig, b: Batch) -> tuple[jax.Array, jax.Array]:
     return jax.lax.optimization_barrier((jnp.swapaxes(b.obs * scale, -1, -2), jnp.swapaxes(b.next_obs * scale, -1, -2)))
 
 
+def q_values(cfg: TrainConfig, critic: dict, obs_t: jax.Array, action_t: jax.Array) -> jax.Array:
+    """Q for features-first inputs (critic_features_first): (2, B), one row per critic, with twin_critics; else (B,)."""
+    q = lambda c: critic_features_first(c, obs_t, action_t, cfg.critic_layernorm)
+    return jax.vmap(q)(critic) if cfg.twin_critics else q(critic)
+
+
+def first_critic(cfg: TrainConfig, q: jax.Array) -> jax.Array:
+    """(B,) the first critic's row of q_values (the one the actor climbs)."""
+    return q[0] if cfg.twin_critics else q
+
+
 def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: jax.Array,
                   learn: jax.Array | bool = True, inputs: tuple | None = None) -> tuple[AgentState, jax.Array]:
     """One DDPG gradient step on batch b (n-step returns when cfg.n_step > 1), with TD3's target-policy smoothing
-    when hp.target_noise > 0 (noise from key); applied where learn, and where losses and parameters stay finite
-    (else the agent is marked diverged); inputs, if given, are network_inputs(cfg, b) computed beforehand.
+    when hp.target_noise > 0 (noise from key), its clipped double Q with twin_critics (the smaller target Q; the
+    actor climbs the first critic) and its delayed actor with policy_delay > 1 (the actor and the targets change at
+    every policy_delay-th step, counted by st.updates); applied where learn, and where losses and parameters stay
+    finite (else the agent is marked diverged); inputs, if given, are network_inputs(cfg, b) computed beforehand.
     Returns (state, (critic_loss, actor_loss, q_mean), zeros unless learn)."""
     obs, next_obs = network_inputs(cfg, b) if inputs is None else inputs
     norm = jnp.maximum(b.weight.sum(), 1.0)
     next_a = jnp.tanh(mlp_features_first(st.actor_target, next_obs)) + target_smoothing(hp, key, (cfg.batch_size, 2)).T
-    next_q = critic_features_first(st.critic_target, next_obs, jnp.clip(next_a, -1.0, 1.0))
+    next_q = q_values(cfg, st.critic_target, next_obs, jnp.clip(next_a, -1.0, 1.0))
+    next_q = next_q.min(0) if cfg.twin_critics else next_q
     target = jax.lax.stop_gradient(b.rewards + bootstrap_discount(cfg, hp, b) * next_q)
 
     def critic_loss(c):
-        q = critic_features_first(c, obs, b.actions.T)
-        return jnp.sum(b.weight * (q - target) ** 2) / norm, q
+        q = q_values(cfg, c, obs, b.actions.T)
+        return jnp.sum(b.weight * (q - target) ** 2) / norm, first_critic(cfg, q)
 
     (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(st.critic)
     c_step, c_opt = _ADAM.update(c_grad, st.critic_opt)
@@ -119,7 +135,7 @@ def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: 
 
     def actor_loss(a):
         pre = mlp_features_first(a, obs)  # (2, B) tanh input: penalized so that the actor does not saturate
-        q = critic_features_first(critic, obs, jnp.tanh(pre))
+        q = first_critic(cfg, q_values(cfg, critic, obs, jnp.tanh(pre)))
         return -jnp.sum(b.weight * q) / norm + hp.preact_penalty * jnp.mean(pre**2)
 
     a_loss, a_grad = jax.value_and_grad(actor_loss)(st.actor)
@@ -128,11 +144,12 @@ def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: 
     soft = lambda t, s: jax.tree.map(lambda x, y: (1.0 - hp.tau) * x + hp.tau * y, t, s)
     finite = _finite((c_loss, a_loss, actor, critic))
     apply = learn & finite & ~st.diverged
-    keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(apply, n, o), new, old)  # only the learned leaves
-    st = st._replace(actor=keep(actor, st.actor), critic=keep(critic, st.critic),
-                     actor_target=keep(soft(st.actor_target, actor), st.actor_target),
-                     critic_target=keep(soft(st.critic_target, critic), st.critic_target),
-                     actor_opt=keep(a_opt, st.actor_opt), critic_opt=keep(c_opt, st.critic_opt),
+    keep = lambda new, old, on=apply: jax.tree.map(lambda n, o: jnp.where(on, n, o), new, old)  # learned leaves only
+    delayed = apply if cfg.policy_delay == 1 else apply & (st.updates % cfg.policy_delay == 0)
+    st = st._replace(actor=keep(actor, st.actor, delayed), critic=keep(critic, st.critic),
+                     actor_target=keep(soft(st.actor_target, actor), st.actor_target, delayed),
+                     critic_target=keep(soft(st.critic_target, critic), st.critic_target, delayed),
+                     actor_opt=keep(a_opt, st.actor_opt, delayed), critic_opt=keep(c_opt, st.critic_opt),
                      updates=st.updates + apply, diverged=st.diverged | (learn & ~finite))
     return st, jnp.where(learn, jnp.stack([c_loss, a_loss, jnp.mean(q)]), 0.0)
 

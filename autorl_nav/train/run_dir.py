@@ -15,7 +15,7 @@ import numpy as np
 
 from autorl_nav.files import TRAINING_RUN_FILES, replace_file
 from autorl_nav.train import learners
-from autorl_nav.train.config import PPO_FIELDS, TrainConfig
+from autorl_nav.train.config import DDPG_OPTIONS, PPO_FIELDS, TrainConfig
 from autorl_nav.train.learners import LOSS_COLUMNS
 from autorl_nav.train.evaluate import EvalStats
 
@@ -76,8 +76,10 @@ def train_columns(cfg: TrainConfig) -> tuple[str, ...]:
 
 
 def config_dict(cfg: TrainConfig) -> dict:
-    """TrainConfig as plain JSON data; a DDPG run's leaves out PPO's fields (its files read as before PPO came)."""
+    """TrainConfig as plain JSON data; a DDPG run's leaves out PPO's fields, and every run DDPG's options where
+    they are the paper's (DDPG_OPTIONS): its files read as before those came."""
     doc = json.loads(json.dumps(dataclasses.asdict(cfg)))
+    doc = {k: v for k, v in doc.items() if not (k in DDPG_OPTIONS and v == DDPG_OPTIONS[k])}
     return {k: v for k, v in doc.items() if k not in PPO_FIELDS} if cfg.algo == "ddpg" else doc
 
 
