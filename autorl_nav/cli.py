@@ -43,17 +43,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.checkpoint_minutes < 0:
         print(f"autorl-nav: error: --checkpoint-minutes must be >= 0, got {args.checkpoint_minutes}", file=sys.stderr)
         return 2
-    given = {k: getattr(args, k) for k in ("n_envs", "n_step", "rollout_steps", "epochs", "minibatches")
-             if getattr(args, k) is not None}
+    given = {k: getattr(args, k) for k in ("n_envs", "n_step", "rollout_steps", "epochs", "minibatches", "batch_size",
+                                           "updates_per_iter", "policy_delay") if getattr(args, k) is not None}
     cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo, map=args.map,
                             total_steps=args.steps, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                             buffer_size=args.buffer_size, replay_dtype=args.replay_dtype, update_backend=args.backend,
                             bias_init=args.bias_init, learning_starts=args.learning_starts,
-                            value_clip=args.value_clip, **given)
+                            value_clip=args.value_clip, twin_critics=args.twin_critics,
+                            critic_layernorm=args.critic_layernorm, **given)
     _warn(one_unit_warning(cfg.widths))
     if args.algo == "ddpg":
         _warn(no_learning_warning(cfg))
-        hp = stack_hparams([make_hparams(args.task, args.preset)] * args.seeds)
+        hp = stack_hparams([make_hparams(args.task, args.preset, target_noise=args.target_noise)] * args.seeds)
     else:
         hp = stack_hparams([make_ppo_hparams(make_params(args.task, args.preset),
                                              **({} if args.lr is None else {"lr": args.lr}))] * args.seeds)
@@ -299,6 +300,17 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     tr.add_argument("--learning-starts", type=int, default=5_000,
                     help="DDPG: env steps per agent of random actions before the first update (warned if --steps <= it)")
+    tr.add_argument("--batch-size", type=int, help="DDPG: transitions per gradient update (default 256)")
+    tr.add_argument("--updates-per-iter", type=int, metavar="N",
+                    help="DDPG: gradient updates per step of all --n-envs environments; the update-to-data ratio is "
+                         "N / n_envs (default 2)")
+    tr.add_argument("--twin-critics", action="store_true",
+                    help="DDPG: two critics, the target from the smaller Q (TD3's clipped double Q; off in the paper)")
+    tr.add_argument("--policy-delay", type=int, metavar="D",
+                    help="DDPG: the actor and the targets update every D-th critic update (TD3: 2; default 1)")
+    tr.add_argument("--critic-layernorm", action="store_true", help="DDPG: LayerNorm in every hidden critic layer")
+    tr.add_argument("--target-noise", type=float, default=0.0,
+                    help="DDPG: TD3's target-policy smoothing, std of the noise on the target action (0: off)")
     tr.add_argument("--rollout-steps", type=int, help="PPO: steps of every environment per rollout (default 64)")
     tr.add_argument("--epochs", type=int, help="PPO: passes over each rollout (default 4)")
     tr.add_argument("--minibatches", type=int, help="PPO: minibatches per epoch (default 8)")

@@ -30,7 +30,8 @@ import numpy as np  # noqa: E402
 
 from autorl_nav.env.config import eval_params, make_params  # noqa: E402
 from autorl_nav.env.env import NavEnv  # noqa: E402
-from autorl_nav.train.config import TrainConfig, make_hparams, make_train_config, stack_hparams  # noqa: E402
+from autorl_nav.train.config import (PARALLEL_DDPG, TrainConfig, make_hparams, make_train_config,  # noqa: E402
+                                     stack_hparams)
 from autorl_nav.train.widths import NetworkWidths, parse_widths  # noqa: E402
 from autorl_nav.train.evaluate import eval_scenarios  # noqa: E402
 from autorl_nav.train.devices import use_cpu_cores  # noqa: E402
@@ -39,12 +40,14 @@ from autorl_nav.train.ppo import make_ppo_hparams  # noqa: E402
 from smoke import HELP, SMOKE, TRAIN  # noqa: E402
 
 TARGET = 0.54  # the paper's hand-tuned P2P training objective
+LEARNERS = ("ddpg", "ppo", "ddpg-parallel")  # ours; SB3's DDPG runs after them unless --no-sb3
 MAP = "train_gdc3_wing"
 EVAL_EPISODES, EVAL_STEPS = (TRAIN["eval_episodes"], TRAIN["eval_max_steps"]) if SMOKE else (100, 500)  # held-out
 # episodes per evaluation of each method, SB3's episode limit [steps]
 SMOKE_TRAIN = {k: v for k, v in TRAIN.items() if k not in ("total_steps", "eval_every")} if SMOKE else {}
 SMOKE_PPO = dict(n_envs=8, rollout_steps=8, minibatches=2, iters_per_chunk=1,  # 64 steps a chunk
                  eval_max_steps=TRAIN["eval_max_steps"]) if SMOKE else {}
+SMOKE_PPO_ENVS = dict(n_envs=8, batch_size=64) if SMOKE else {}  # ddpg-parallel's smoke: 8 environments
 
 
 def first_time(points: list[tuple[float, int, float]], target: float):
@@ -66,10 +69,14 @@ def defaults_suffix(n_step: int, buffer_size: int) -> str:
 
 
 def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_size: int, target_noise: float):
-    """(TrainConfig overrides, one agent's hparams) of a learner: DDPG's replay and update settings, or PPO's
-    defaults (they have no replay memory; the others are DDPG's)."""
+    """(TrainConfig overrides, one agent's hparams) of a learner: DDPG's replay and update settings, PPO's
+    defaults (they have no replay memory; the others are DDPG's), or parallel-environment DDPG's (PARALLEL_DDPG,
+    target noise 0.2)."""
     if algo == "ppo":
         return {"algo": "ppo", **SMOKE_PPO}, make_ppo_hparams(make_params("p2p", preset))
+    if algo == "ddpg-parallel":
+        return ({**PARALLEL_DDPG, "buffer_size": buffer_size, **SMOKE_TRAIN, **SMOKE_PPO_ENVS},
+                make_hparams("p2p", preset, target_noise=0.2))
     return ({**dict(update_backend=backend, n_step=n_step, buffer_size=buffer_size), **SMOKE_TRAIN},
             make_hparams("p2p", preset, target_noise=target_noise))
 
@@ -96,13 +103,13 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
-    suffix = widths_suffix(widths) if algo == "ppo" else ("" if backend == "jax" else f"-{backend}") + widths_suffix(
+    suffix = widths_suffix(widths) if algo != "ddpg" else ("" if backend == "jax" else f"-{backend}") + widths_suffix(
         widths) + (f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size)
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
         points = [(wall[int(s)], int(s), float(v)) for s, v in zip(res.eval_steps, per_seed.mean(1))]
-        out.append({"method": f"ours-{algo}-{preset}{suffix}", "seeds": seeds, "population": len(presets) * seeds,
+        out.append({"method": f"ours-{algo}-{preset}{suffix}", "algo": algo, "seeds": seeds, "population": len(presets) * seeds,
                     "points": points, "final_success_std": float(per_seed[-1].std()),
                     "final_per_seed": per_seed[-1].tolist(), "best_per_seed": per_seed.max(0).tolist(),
                     "curve_per_seed": per_seed.T.round(3).tolist()})
@@ -203,7 +210,8 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--eval-every", type=int, default=25_000)
     p.add_argument("--presets", default="default,paper")
-    p.add_argument("--algo", default="ddpg", help="our learners, one after the other: ddpg, ppo or ddpg,ppo")
+    p.add_argument("--algo", default="ddpg",
+                   help=f"our learners, one after the other, comma-separated: {', '.join(LEARNERS)} (e.g. ppo,ddpg-parallel)")
     p.add_argument("--no-sb3", action="store_true")
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
@@ -227,8 +235,8 @@ def main() -> None:
     if args.smoke:
         args.seeds, args.presets, args.minutes, args.eval_every = 1, "default", 0.01, 64  # one chunk of 8 envs
     widths = parse_widths(args.widths)
-    if set(args.algo.split(",")) - {"ddpg", "ppo"}:
-        raise SystemExit(f"--algo: ddpg, ppo or both (ddpg,ppo), got {args.algo!r}")
+    if not args.algo or set(args.algo.split(",")) - set(LEARNERS):
+        raise SystemExit(f"--algo: a comma-separated list of {', '.join(LEARNERS)}, got {args.algo!r}")
     if args.ours_from:
         results = [r for r in map(json.loads, args.ours_from.read_text().splitlines()) if r["method"].startswith("ours")]
     else:
@@ -241,7 +249,14 @@ def main() -> None:
                                args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty, args.buffer_size))
     for r in results:
         hit = first_time(r["points"], TARGET)
+        wall, steps = r["points"][-1][:2]
         print(json.dumps({"method": r["method"], "seeds": r["seeds"], "budget_min": args.minutes,
+                          "algo": r.get("algo", "sb3"),
+                          "budget_minutes": args.minutes, "env_steps_per_s": round(steps / wall),
+                          "minutes_to_0.54": round(hit[0] / 60, 2) if hit else None,
+                          "success_at_budget": r["points"][-1][2],
+                          "success_at_budget_se": (r["final_success_std"] / (r["seeds"] - 1) ** 0.5  # over the seeds
+                                                   if r["seeds"] > 1 else None),
                           "final_success": r["points"][-1][2], "final_env_steps": r["points"][-1][1],
                           "time_to_0.54_s": hit[0] if hit else None, "steps_to_0.54": hit[1] if hit else None,
                           **{k: v for k, v in r.items() if k not in ("method", "seeds")}}))

@@ -19,6 +19,11 @@ PPO_FIELDS = ("algo", "rollout_steps", "epochs", "minibatches", "value_clip")  #
 # DDPG's options beyond the paper (TD3, Fujimoto et al. 2018; LayerNorm in the critic, as in FastTD3 and CrossQ): a
 # run's files name them only where they differ from these, the paper's DDPG (files read as before they came)
 DDPG_OPTIONS = dict(twin_critics=False, policy_delay=1, critic_layernorm=False)
+# parallel-environment DDPG (bench/time_to_success.py's ddpg-parallel; with Hparams target_noise 0.2): 64 environments
+# per agent, 4 updates of 512 per step of all of them (update-to-data 1/16), TD3 and LayerNorm; chosen from two
+# settings measured for 2.5 minutes (docs/training.md)
+PARALLEL_DDPG = dict(n_envs=64, updates_per_iter=4, batch_size=512, iters_per_chunk=200, twin_critics=True,
+                     policy_delay=2, critic_layernorm=True)
 PPO_DEFAULTS = dict(n_envs=256, iters_per_chunk=2)  # a chunk: 2 rollouts of 256 x 64 env steps, about 1 s on 2 cores
 UPDATE_BACKENDS = ("jax", "torch")
 REPLAY_DTYPES = ("float16", "float32")
