@@ -109,7 +109,8 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
         points = [(wall[int(s)], int(s), float(v)) for s, v in zip(res.eval_steps, per_seed.mean(1))]
-        out.append({"method": f"ours-{algo}-{preset}{suffix}", "algo": algo, "seeds": seeds, "population": len(presets) * seeds,
+        out.append({"method": f"ours-{algo}-{preset}{suffix}", "algo": algo, "seeds": seeds,
+                    "population": len(presets) * seeds,
                     "points": points, "final_success_std": float(per_seed[-1].std()),
                     "final_per_seed": per_seed[-1].tolist(), "best_per_seed": per_seed.max(0).tolist(),
                     "curve_per_seed": per_seed.T.round(3).tolist()})
