@@ -68,12 +68,13 @@ def defaults_suffix(n_step: int, buffer_size: int) -> str:
             + (f"-buffer{buffer_size}" if buffer_size != TrainConfig.buffer_size else ""))
 
 
-def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_size: int, target_noise: float):
+def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_size: int, target_noise: float,
+                     ppo_lr: float = 3e-4):
     """(TrainConfig overrides, one agent's hparams) of a learner: DDPG's replay and update settings, PPO's
     defaults (they have no replay memory; the others are DDPG's), or parallel-environment DDPG's (PARALLEL_DDPG,
     target noise 0.2)."""
     if algo == "ppo":
-        return {"algo": "ppo", **SMOKE_PPO}, make_ppo_hparams(make_params("p2p", preset))
+        return {"algo": "ppo", **SMOKE_PPO}, make_ppo_hparams(make_params("p2p", preset), lr=ppo_lr)
     if algo == "ddpg-parallel":
         return ({**PARALLEL_DDPG, "buffer_size": buffer_size, **SMOKE_TRAIN, **SMOKE_PPO_ENVS},
                 make_hparams("p2p", preset, target_noise=0.2))
@@ -84,13 +85,13 @@ def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_s
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
              widths: NetworkWidths | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
              buffer_size: int = TrainConfig.buffer_size, checkpoint_every_s: float | None = 600.0,
-             algo: str = "ddpg") -> list[dict]:
+             algo: str = "ddpg", ppo_lr: float = 3e-4) -> list[dict]:
     """One population of the learner `algo` holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
     seeds). Wall-clock is that of the whole population, checkpoint writes included (checkpoint_every_s as
     train()'s; the runs until 2026-12-22 afternoon wrote one, replay memories included, at every evaluation)."""
-    settings = {p: learner_settings(algo, p, backend, n_step, buffer_size, target_noise) for p in presets}
+    settings = {p: learner_settings(algo, p, backend, n_step, buffer_size, target_noise, ppo_lr) for p in presets}
     base = dict(map=MAP, total_steps=eval_every if SMOKE else 10**9, eval_every=eval_every, eval_episodes=EVAL_EPISODES)
     cfgs = {make_train_config("p2p", p, widths, **{**base, **settings[p][0]}) for p in presets}
     if len(cfgs) != 1:
@@ -103,8 +104,11 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         wall = {}  # env steps -> wall-clock seconds of that evaluation (the latest agent's row)
         for r in csv.DictReader((Path(tmp) / "eval.csv").open()):
             wall[int(r["env_steps"])] = max(wall.get(int(r["env_steps"]), 0.0), float(r["wall_s"]))
-    suffix = widths_suffix(widths) if algo != "ddpg" else ("" if backend == "jax" else f"-{backend}") + widths_suffix(
-        widths) + (f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size)
+    if algo == "ddpg":
+        suffix = (("" if backend == "jax" else f"-{backend}") + widths_suffix(widths)
+                  + (f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size))
+    else:
+        suffix = widths_suffix(widths) + (f"-lr{ppo_lr:g}" if algo == "ppo" and ppo_lr != 3e-4 else "")
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -214,6 +218,7 @@ def main() -> None:
     p.add_argument("--algo", default="ddpg",
                    help=f"our learners, one after the other, comma-separated: {', '.join(LEARNERS)} (e.g. ppo,ddpg-parallel)")
     p.add_argument("--no-sb3", action="store_true")
+    p.add_argument("--ppo-lr", type=float, default=3e-4, help="PPO's Adam learning rate (default: make_ppo_hparams')")
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
     p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")
@@ -244,7 +249,7 @@ def main() -> None:
         results = [r for algo in args.algo.split(",")
                    for r in run_ours(args.presets.split(","), args.seeds, args.minutes, args.eval_every, args.backend,
                                      widths, args.target_noise, args.n_step, args.buffer_size,
-                                     60 * args.checkpoint_minutes, algo)]
+                                     60 * args.checkpoint_minutes, algo, args.ppo_lr)]
     if not args.no_sb3:
         results.append(run_sb3(args.minutes, args.eval_every, widths, args.n_step, args.sb3_seed, args.sb3_threads,
                                args.sb3_nets, args.sb3_envs, args.sb3_preact_penalty, args.buffer_size))
