@@ -30,7 +30,15 @@ def _hp(actor_lr=3e-4):
     return stack_hparams([make_hparams("p2p"), make_hparams("p2p", actor_lr=actor_lr)])
 
 
-LEARNERS = {"ddpg": (CFG, _hp), "ppo": (PPO_CFG, _ppo_hp)}
+def _parallel_hp():
+    return stack_hparams([make_hparams("p2p", target_noise=0.2), make_hparams("p2p", actor_lr=1e-3)])
+
+
+# the learners and DDPG with its options beyond the paper (twin critics: a critic pytree with a leading axis)
+LEARNERS = {"ddpg": (CFG, _hp), "ppo": (PPO_CFG, _ppo_hp),
+            "ddpg-parallel": (dataclasses.replace(CFG, twin_critics=True, policy_delay=2, critic_layernorm=True),
+                              _parallel_hp)}
+FINISHED = {"ddpg": "finished", "ppo": "finished_ppo", "ddpg-parallel": "finished_parallel"}
 
 
 def _run(out, world, hp=None, learner="ddpg", **kw):
@@ -51,6 +59,13 @@ def finished_ppo(tmp_path_factory, room_world):
     """The same for PPO."""
     out = tmp_path_factory.mktemp("finished_ppo")
     return out, _run(out, room_world, learner="ppo")
+
+
+@pytest.fixture(scope="module")
+def finished_parallel(tmp_path_factory, room_world):
+    """The same for DDPG with the parallel-environment options."""
+    out = tmp_path_factory.mktemp("finished_parallel")
+    return out, _run(out, room_world, learner="ddpg-parallel")
 
 
 def _copy(finished, tmp_path):
@@ -105,11 +120,11 @@ def test_a_resume_without_checkpoint_of_another_config_is_refused(finished, tmp_
     assert _snapshot(run) == before
 
 
-@pytest.mark.parametrize("learner", ["ddpg", "ppo"])
+@pytest.mark.parametrize("learner", list(LEARNERS))
 @pytest.mark.parametrize("killed_at, checkpoint", [(2, 0), (3, 160)], ids=["before-a-checkpoint", "after-one"])
 def test_a_killed_run_resumes_to_the_uninterrupted_run_without_duplicated_rows(
         request, tmp_path, room_world, monkeypatch, killed_at, checkpoint, learner):
-    finished = request.getfixturevalue("finished" if learner == "ddpg" else "finished_ppo")
+    finished = request.getfixturevalue(FINISHED[learner])
     cfg = LEARNERS[learner][0]
     real_chunk, calls = loop._chunk, []
 
