@@ -24,7 +24,7 @@ def _q(cfg, critic, obs, actions, scale) -> np.ndarray:
     return np.asarray(jax.vmap(q)(critic) if cfg.twin_critics else q(critic)[None])
 
 
-@pytest.mark.parametrize("options", list(OPTIONS), ids=list(OPTIONS))
+@pytest.mark.parametrize("options", [pytest.param("td3", marks=pytest.mark.slow), "all"])  # all: TD3 and LayerNorm
 @pytest.mark.parametrize("case", ["one_step", "two_step"])
 def test_the_options_learn_the_known_q_of_probe_environments(case, options, room_world):
     """DDPG's probes (tests/test_ddpg.py): every critic learns Q = 1 of a one-step episode, and gamma, 1 of a
