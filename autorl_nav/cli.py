@@ -54,7 +54,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _warn(one_unit_warning(cfg.widths))
     if args.algo == "ddpg":
         _warn(no_learning_warning(cfg))
-        hp = stack_hparams([make_hparams(args.task, args.preset, target_noise=args.target_noise)] * args.seeds)
+        smoothing = {} if args.target_noise is None else {"target_noise": args.target_noise}
+        hp = stack_hparams([make_hparams(args.task, args.preset, **smoothing)] * args.seeds)
     else:
         hp = stack_hparams([make_ppo_hparams(make_params(args.task, args.preset),
                                              **({} if args.lr is None else {"lr": args.lr}))] * args.seeds)
@@ -309,8 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--policy-delay", type=int, metavar="D",
                     help="DDPG: the actor and the targets update every D-th critic update (TD3: 2; default 1)")
     tr.add_argument("--critic-layernorm", action="store_true", help="DDPG: LayerNorm in every hidden critic layer")
-    tr.add_argument("--target-noise", type=float, default=0.0,
-                    help="DDPG: TD3's target-policy smoothing, std of the noise on the target action (0: off)")
+    tr.add_argument("--target-noise", type=float,
+                    help="DDPG: TD3's target-policy smoothing, std of the noise on the target action (default 0: off)")
     tr.add_argument("--rollout-steps", type=int, help="PPO: steps of every environment per rollout (default 64)")
     tr.add_argument("--epochs", type=int, help="PPO: passes over each rollout (default 4)")
     tr.add_argument("--minibatches", type=int, help="PPO: minibatches per epoch (default 8)")

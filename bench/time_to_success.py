@@ -1,9 +1,9 @@
-"""Time to success: our learners (DDPG, hand-tuned, and PPO; a population of seeds each) against SB3 DDPG on P2P in
-train_gdc3_wing.
+"""Time to success: our learners (the hand-tuned DDPG, PPO, DDPG with the parallel-environment options; a population
+of seeds each) against SB3 DDPG on P2P in train_gdc3_wing.
 
 Prints one JSON line per method: held-out success against wall-clock time and env steps, the time to the
 paper's hand-tuned training figure (0.54), and the final success with its spread over seeds. Writes
-bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--algo ddpg,ppo] [--no-sb3] [--backend torch]
+bench/out/time_to_success_<M>min.png. Usage: python bench/time_to_success.py [--minutes 30] [--seeds 3] [--algo ddpg,ppo,ddpg-parallel] [--ppo-lr LR] [--no-sb3] [--backend torch]
                                        [--widths A0,A1,A2/E0,E1/J0,J1 --tag _wide] [--ours-from LINES.jsonl]
                                        [--target-noise 0.2] [--n-step 1] [--buffer-size 200000] [--sb3-seed 1] [--sb3-threads 1]
                                        [--sb3-nets stock] [--sb3-envs 1] [--sb3-preact-penalty]
@@ -47,7 +47,7 @@ EVAL_EPISODES, EVAL_STEPS = (TRAIN["eval_episodes"], TRAIN["eval_max_steps"]) if
 SMOKE_TRAIN = {k: v for k, v in TRAIN.items() if k not in ("total_steps", "eval_every")} if SMOKE else {}
 SMOKE_PPO = dict(n_envs=8, rollout_steps=8, minibatches=2, iters_per_chunk=1,  # 64 steps a chunk
                  eval_max_steps=TRAIN["eval_max_steps"]) if SMOKE else {}
-SMOKE_PPO_ENVS = dict(n_envs=8, batch_size=64) if SMOKE else {}  # ddpg-parallel's smoke: 8 environments
+SMOKE_PARALLEL = dict(n_envs=8, batch_size=64) if SMOKE else {}  # ddpg-parallel's smoke: 8 environments
 
 
 def first_time(points: list[tuple[float, int, float]], target: float):
@@ -69,14 +69,15 @@ def defaults_suffix(n_step: int, buffer_size: int) -> str:
 
 
 def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_size: int, target_noise: float,
-                     ppo_lr: float = 3e-4):
+                     ppo_lr: float | None = None):
     """(TrainConfig overrides, one agent's hparams) of a learner: DDPG's replay and update settings, PPO's
-    defaults (they have no replay memory; the others are DDPG's), or parallel-environment DDPG's (PARALLEL_DDPG,
-    target noise 0.2)."""
+    defaults (they have no replay memory; the others are DDPG's; ppo_lr None: make_ppo_hparams'), or
+    parallel-environment DDPG's (PARALLEL_DDPG, target noise 0.2)."""
     if algo == "ppo":
-        return {"algo": "ppo", **SMOKE_PPO}, make_ppo_hparams(make_params("p2p", preset), lr=ppo_lr)
+        return {"algo": "ppo", **SMOKE_PPO}, make_ppo_hparams(make_params("p2p", preset),
+                                                            **({} if ppo_lr is None else {"lr": ppo_lr}))
     if algo == "ddpg-parallel":
-        return ({**PARALLEL_DDPG, "buffer_size": buffer_size, **SMOKE_TRAIN, **SMOKE_PPO_ENVS},
+        return ({**PARALLEL_DDPG, "buffer_size": buffer_size, **SMOKE_TRAIN, **SMOKE_PARALLEL},
                 make_hparams("p2p", preset, target_noise=0.2))
     return ({**dict(update_backend=backend, n_step=n_step, buffer_size=buffer_size), **SMOKE_TRAIN},
             make_hparams("p2p", preset, target_noise=target_noise))
@@ -85,7 +86,7 @@ def learner_settings(algo: str, preset: str, backend: str, n_step: int, buffer_s
 def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, backend: str = "jax",
              widths: NetworkWidths | None = None, target_noise: float = 0.0, n_step: int = TrainConfig.n_step,
              buffer_size: int = TrainConfig.buffer_size, checkpoint_every_s: float | None = 600.0,
-             algo: str = "ddpg", ppo_lr: float = 3e-4) -> list[dict]:
+             algo: str = "ddpg", ppo_lr: float | None = None) -> list[dict]:
     """One population of the learner `algo` holding `seeds` agents per preset (the presets share every static setting, so they train
     side by side in one compiled program, split over the cores when their count divides the population) under a
     wall-clock budget; one result per preset, whose points are (wall_s, env steps per agent, mean success over its
@@ -108,7 +109,7 @@ def run_ours(presets: list[str], seeds: int, minutes: float, eval_every: int, ba
         suffix = (("" if backend == "jax" else f"-{backend}") + widths_suffix(widths)
                   + (f"-smooth{target_noise:g}" if target_noise else "") + defaults_suffix(n_step, buffer_size))
     else:
-        suffix = widths_suffix(widths) + (f"-lr{ppo_lr:g}" if algo == "ppo" and ppo_lr != 3e-4 else "")
+        suffix = widths_suffix(widths) + (f"-lr{ppo_lr:g}" if algo == "ppo" and ppo_lr is not None else "")
     out = []
     for j, preset in enumerate(presets):
         per_seed = res.curves["success"][:, j * seeds:(j + 1) * seeds]  # (T, seeds)
@@ -218,7 +219,7 @@ def main() -> None:
     p.add_argument("--algo", default="ddpg",
                    help=f"our learners, one after the other, comma-separated: {', '.join(LEARNERS)} (e.g. ppo,ddpg-parallel)")
     p.add_argument("--no-sb3", action="store_true")
-    p.add_argument("--ppo-lr", type=float, default=3e-4, help="PPO's Adam learning rate (default: make_ppo_hparams')")
+    p.add_argument("--ppo-lr", type=float, help="PPO's Adam learning rate (default: make_ppo_hparams')")
     p.add_argument("--backend", choices=("jax", "torch"), default="jax", help="our update backend")
     p.add_argument("--widths", help="network widths 'A0,A1,A2/E0,E1/J0,J1' for both methods (default: the paper's)")
     p.add_argument("--target-noise", type=float, default=0.0, help="our TD3 target smoothing sigma (0: DDPG)")

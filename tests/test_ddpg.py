@@ -154,6 +154,17 @@ def _probe_state(cfg, hp, world, frames, rewards, terminated, valid, start):
     return st._replace(replay=rb)
 
 
+def probe_chain(cfg, hp, world, case):
+    """(an agent whose replay holds the probe, [(frame, its known Q at gamma 0.9)]): "one_step", every transition
+    reward 1 then the end; "two_step", A -(0)-> B -(1)-> end, so Q(A) = gamma, Q(B) = 1."""
+    f = cfg.env.frame_dim
+    a, b, t = np.full(f, 0.2, np.float32), np.full(f, 0.8, np.float32), np.zeros(f, np.float32)
+    if case == "one_step":
+        return _probe_state(cfg, hp, world, [a, t], [1.0, 0.0], [True, False], [True, False], [0, 0]), [(a, 1.0)]
+    st = _probe_state(cfg, hp, world, [a, b, t], [0.0, 1.0, 0.0], [False, True, False], [True, True, False], [0, 0, 0])
+    return st, [(a, 0.9), (b, 1.0)]
+
+
 def _train_updates(cfg, hp, st, n):
     run = jax.jit(lambda s, k: jax.lax.scan(lambda s, k: update(cfg, hp, s, k), s, jax.random.split(k, n))[0])
     return run(st, jax.random.key(1))
@@ -166,15 +177,7 @@ def test_critic_learns_the_known_q_of_probe_environments(case, critic, room_worl
     cfg = TrainConfig(env=make_config("p2p", history=1),
                       **{**TINY, "buffer_size": 3 * 4 * 50, "batch_size": 128, **critic})
     hp = make_hparams("p2p", gamma=0.9, critic_lr=3e-3, actor_lr=1e-6)
-    f = cfg.env.frame_dim
-    a, b, t = np.full(f, 0.2, np.float32), np.full(f, 0.8, np.float32), np.zeros(f, np.float32)
-    if case == "one_step":  # every transition: reward 1, then the episode ends
-        st = _probe_state(cfg, hp, room_world, [a, t], [1.0, 0.0], [True, False], [True, False], [0, 0])
-        checks = [(a, 1.0)]
-    else:  # A -(0)-> B -(1)-> end: Q(A) = gamma, Q(B) = 1
-        st = _probe_state(cfg, hp, room_world, [a, b, t], [0.0, 1.0, 0.0], [False, True, False], [True, True, False],
-                          [0, 0, 0])
-        checks = [(a, 0.9), (b, 1.0)]
+    st, checks = probe_chain(cfg, hp, room_world, case)
     st = _train_updates(cfg, hp, st, 3000)
     scale = jnp.asarray(obs_scale(cfg.env))
     for obs, q in checks:

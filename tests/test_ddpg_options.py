@@ -12,7 +12,7 @@ from autorl_nav.policies.networks import critic_apply, critic_features_first, in
 from autorl_nav.train.config import DDPG_OPTIONS, TrainConfig, make_hparams, make_train_config
 from autorl_nav.train.ddpg import draw_batch, gradient_step, network_inputs, q_values, update
 from autorl_nav.train.run_dir import config_dict
-from tests.test_ddpg import TINY, _probe_state, _train_updates
+from tests.test_ddpg import TINY, _train_updates, probe_chain
 
 OPTIONS = {"td3": dict(twin_critics=True, policy_delay=2),  # LayerNorm alone: test_a_layer_normalized_critic...
            "all": dict(twin_critics=True, policy_delay=2, critic_layernorm=True)}
@@ -32,29 +32,13 @@ def test_the_options_learn_the_known_q_of_probe_environments(case, options, room
     cfg = TrainConfig(env=make_config("p2p", history=1), **{**TINY, "buffer_size": 3 * 4 * 50, "batch_size": 128},
                       **OPTIONS[options])
     hp = make_hparams("p2p", gamma=0.9, critic_lr=3e-3, actor_lr=1e-6, target_noise=0.2)
-    f = cfg.env.frame_dim
-    a, b, t = np.full(f, 0.2, np.float32), np.full(f, 0.8, np.float32), np.zeros(f, np.float32)
-    if case == "one_step":
-        st = _probe_state(cfg, hp, room_world, [a, t], [1.0, 0.0], [True, False], [True, False], [0, 0])
-        checks = [(a, 1.0)]
-    else:
-        st = _probe_state(cfg, hp, room_world, [a, b, t], [0.0, 1.0, 0.0], [False, True, False], [True, True, False],
-                          [0, 0, 0])
-        checks = [(a, 0.9), (b, 1.0)]
+    st, checks = probe_chain(cfg, hp, room_world, case)
     st = _train_updates(cfg, hp, st, 3000 * cfg.policy_delay)  # as many target updates as the paper's DDPG makes
     actions = jnp.zeros((16, 2))  # the replay's: off them, the normalized critics extrapolate further
     for obs, q in checks:
         got = _q(cfg, st.critic, jnp.tile(jnp.asarray(obs), (16, 1)), actions, jnp.asarray(obs_scale(cfg.env)))
         assert got.shape[0] == (2 if cfg.twin_critics else 1)
         assert np.allclose(got, q, atol=0.05), (case, q, got)
-
-
-def _learning_state(cfg, hp, world):
-    """An agent whose replay holds a two-step chain, ready to update."""
-    f = cfg.env.frame_dim
-    a, b, t = np.full(f, 0.2, np.float32), np.full(f, 0.8, np.float32), np.zeros(f, np.float32)
-    return _probe_state(cfg, hp, world, [a, b, t], [0.0, 1.0, 0.0], [False, True, False], [True, True, False],
-                        [0, 0, 0])
 
 
 def _same(x, y) -> bool:
@@ -64,7 +48,7 @@ def _same(x, y) -> bool:
 def test_a_delayed_actor_and_the_targets_change_every_policy_delay_th_update(room_world):
     cfg = TrainConfig(env=make_config("p2p", history=1), **{**TINY, "buffer_size": 3 * 4 * 50}, policy_delay=3)
     hp = make_hparams("p2p", actor_lr=1e-2, critic_lr=1e-2)
-    st = _learning_state(cfg, hp, room_world)
+    st = probe_chain(cfg, hp, room_world, "two_step")[0]
     step = jax.jit(lambda s, k: update(cfg, hp, s, k))
     for i in range(7):
         new, _ = step(st, jax.random.key(i))
@@ -81,7 +65,7 @@ def test_twin_critics_bootstrap_from_the_smaller_target_q(room_world):
     cfg = TrainConfig(env=make_config("p2p", history=1), **{**TINY, "buffer_size": 3 * 4 * 50, "n_step": 1},
                       twin_critics=True)  # one-step targets: A's bootstraps from B
     hp = make_hparams("p2p")
-    st = _learning_state(cfg, hp, room_world)
+    st = probe_chain(cfg, hp, room_world, "two_step")[0]
     batch = draw_batch(cfg, hp, st, jax.random.key(0))
 
     def shifted(delta):

@@ -145,6 +145,7 @@ def gradient_step(cfg: TrainConfig, hp: Hparams, st: AgentState, b: Batch, key: 
     finite = _finite((c_loss, a_loss, actor, critic))
     apply = learn & finite & ~st.diverged
     keep = lambda new, old, on=apply: jax.tree.map(lambda n, o: jnp.where(on, n, o), new, old)  # learned leaves only
+    # policy_delay 1 keeps the paper's program: the always-true test changes its float rounding (measured)
     delayed = apply if cfg.policy_delay == 1 else apply & (st.updates % cfg.policy_delay == 0)
     st = st._replace(actor=keep(actor, st.actor, delayed), critic=keep(critic, st.critic),
                      actor_target=keep(soft(st.actor_target, actor), st.actor_target, delayed),
