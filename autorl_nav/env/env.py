@@ -12,7 +12,7 @@ import numpy as np
 from autorl_nav.env.config import EnvConfig, EnvParams, reward_terms
 from autorl_nav.env.state import EnvState, Scenario
 from autorl_nav.env.tasks import path_following, point_to_point
-from autorl_nav.sim.grid import World
+from autorl_nav.sim.grid import World, building_at, n_buildings
 from autorl_nav.sim.lidar import beam_angles, cast_rays, circle_ranges, obstacle_distance
 from autorl_nav.sim.pedestrians import Crowd, SocialForceParams, clear_start, crowd_reset, crowd_step, sq_norm
 from autorl_nav.sim.robot import clip_action, unicycle_step
@@ -64,11 +64,12 @@ class NavEnv:
     def _start(self, key: jax.Array, params: EnvParams, world: World, scenario: Scenario,
                crowd: Crowd | None = None) -> EnvState:
         """State at a scenario's start, before its first observation frame. Pedestrians are drawn from key, or
-        (autoreset) the given crowd walks on, with those near the new start or goal moved away."""
+        (autoreset in one building) the given crowd walks on, with those near the new start or goal moved away."""
         avoid = jnp.stack([scenario.pose[:2], scenario.goal]).astype(jnp.float32)
         sfp = social_force_params(params)
-        if crowd is None:
-            crowd = crowd_reset(key, self.cfg.n_pedestrians, params.ped_count, world, avoid, params.ped_spawn_clear, sfp)
+        if crowd is None or n_buildings(world) > 1:  # in a pool the next episode may lie in another building
+            crowd = crowd_reset(key, self.cfg.n_pedestrians, params.ped_count, world, avoid, params.ped_spawn_clear, sfp,
+                                building=building_at(world, scenario.pose[:2]))
         elif self.cfg.n_pedestrians:
             crowd = clear_start(key, crowd, world, avoid, params.ped_spawn_clear)
         return EnvState(

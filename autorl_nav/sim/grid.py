@@ -66,15 +66,19 @@ class World(NamedTuple):
 
     sector_dist: jax.Array  # (K, H, W) uint8: safe ray travel from each cell per direction sector [cells]; 255 = obstacle
     nearest: jax.Array  # (H, W, 2) int16: (iy, ix) of the obstacle cell nearest to each cell centre
-    free_cells: jax.Array  # (N,) int32: flat indices iy * W + ix of the cells where robots may start
-    n_free: jax.Array  # () int32: valid entries of free_cells (the rest pads a stacked world)
+    free_cells: jax.Array  # (N,) int32: flat indices iy * W + ix of the cells where robots may start, by building
+    free_start: jax.Array  # (B,) int32: where each building's cells begin in free_cells (B = 1 but in a pool)
+    n_free: jax.Array  # (B,) int32: how many cells each building has there
     region: jax.Array  # (H, W) bool: the same cells as a mask
-    paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex
+    building: jax.Array  # (H, W) uint8: the building each cell belongs to (sim/pool.py; all 0 in one building)
+    paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex, by building
     path_lengths: jax.Array  # (P,) int32: vertex count of each path
-    n_paths: jax.Array  # () int32: valid paths (the rest pads a stacked world)
-    ped_nodes: jax.Array  # (Q, 2) float32: pedestrian route nodes [m]
-    ped_routes: jax.Array  # (Q, Q, R, 2) float32: route vertices from node i to node j [m], padded with the last
-    ped_route_len: jax.Array  # (Q, Q) int32: vertex count of each route, 0 where there is none
+    path_start: jax.Array  # (B,) int32: where each building's paths begin in paths
+    n_paths: jax.Array  # (B,) int32: how many paths each building has there
+    ped_nodes: jax.Array  # (B * Q, 2) float32: pedestrian route nodes [m], Q per building (node g in building g // Q)
+    ped_routes: jax.Array  # (B * Q, Q, R, 2) float32: route vertices from node g to node h [m] at [g, h % Q] (h in
+    #   g's building), padded with the last vertex
+    ped_route_len: jax.Array  # (B * Q, Q) int32: vertex count of each route, 0 where there is none
     resolution: jax.Array  # () float32 [m / cell]
     origin: jax.Array  # (2,) float32: map-local position of the lower-left corner of padded cell (0, 0): (-res, -res) [m]
 
@@ -165,11 +169,14 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
         sector_dist=jnp.asarray(sectors),
         nearest=jnp.asarray(np.stack([niy, nix], -1).astype(np.int16)),
         free_cells=jnp.asarray(free),
-        n_free=jnp.int32(len(free)),
+        free_start=jnp.zeros(1, jnp.int32),
+        n_free=jnp.array([len(free)], jnp.int32),
         region=jnp.asarray(geo.region),
+        building=jnp.zeros(geo.region.shape, jnp.uint8),
         paths=jnp.asarray(verts, jnp.float32),
         path_lengths=jnp.asarray(counts, jnp.int32),
-        n_paths=jnp.int32(len(counts)),
+        path_start=jnp.zeros(1, jnp.int32),
+        n_paths=jnp.array([len(counts)], jnp.int32),
         ped_nodes=jnp.asarray(nodes),
         ped_routes=jnp.asarray(routes),
         ped_route_len=jnp.asarray(route_len),
@@ -178,28 +185,18 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
     )
 
 
-def stack_worlds(worlds: list[World]) -> World:
-    """One World with a leading building axis: grids padded with obstacle cells to a common (H, W), start
-    cells and paths padded to a common count (n_free, n_paths say how many are real). vmap over axis 0."""
-    h = max(w.region.shape[0] for w in worlds)
-    wd = max(w.region.shape[1] for w in worlds)
-    n = max(w.free_cells.shape[0] for w in worlds)
-    p = max(w.paths.shape[0] for w in worlds)
-    v = max(w.paths.shape[1] for w in worlds)
+def n_buildings(world: World) -> int:
+    """B, the buildings of the world's pool (static: from an array's shape); 1 for one building."""
+    return world.n_free.shape[0]
 
-    def pad(w: World) -> World:
-        hh, ww = w.region.shape
-        flat = (w.free_cells // ww) * wd + w.free_cells % ww  # re-index cells for the wider grid
-        paths = jnp.concatenate([w.paths, jnp.repeat(w.paths[:, -1:], v - w.paths.shape[1], 1)], 1)
-        return w._replace(
-            sector_dist=jnp.pad(w.sector_dist, ((0, 0), (0, h - hh), (0, wd - ww)), constant_values=255),
-            nearest=jnp.pad(w.nearest, ((0, h - hh), (0, wd - ww), (0, 0)), mode="edge"),
-            region=jnp.pad(w.region, ((0, h - hh), (0, wd - ww))),
-            free_cells=jnp.pad(flat, (0, n - flat.shape[0]), mode="edge"),
-            paths=jnp.pad(paths, ((0, p - paths.shape[0]), (0, 0), (0, 0)), mode="edge"),
-            path_lengths=jnp.pad(w.path_lengths, (0, p - w.path_lengths.shape[0]), mode="edge"))
 
-    return jax.tree.map(lambda *a: jnp.stack(a), *[pad(w) for w in worlds])
+def building_at(world: World, xy: jax.Array) -> jax.Array:
+    """(...) int32 the building of the world's pool whose grid holds each point xy (..., 2) [m]; 0 in one building."""
+    if n_buildings(world) == 1:
+        return jnp.zeros(xy.shape[:-1], jnp.int32)
+    h, w = world.building.shape
+    g = jnp.floor((xy - world.origin) / world.resolution).astype(jnp.int32)
+    return world.building[jnp.clip(g[..., 1], 0, h - 1), jnp.clip(g[..., 0], 0, w - 1)].astype(jnp.int32)
 
 
 def guidance_paths(geo: MapGeometry, cfg: WorldConfig, planner: str = "grid") -> tuple[np.ndarray, np.ndarray]:

@@ -132,8 +132,8 @@ def social_accelerations(crowd: Crowd, direction: jax.Array, walls: jax.Array, r
 # --- routes and stepping --------------------------------------------------------------------------------------
 def _vertex(world: World, src: jax.Array, dst: jax.Array, i: jax.Array) -> jax.Array:
     """(..., 2) vertex i of the route src -> dst [m] (one flat gather)."""
-    q, _, r, _ = world.ped_routes.shape
-    return world.ped_routes.reshape(-1, 2)[(src * q + dst) * r + i]
+    _, q, r, _ = world.ped_routes.shape
+    return world.ped_routes.reshape(-1, 2)[(src * q + dst % q) * r + i]
 
 
 def _segment(crowd: Crowd, world: World) -> tuple[jax.Array, jax.Array]:
@@ -160,9 +160,9 @@ def _heading(pos: jax.Array, a: jax.Array, b: jax.Array, lookahead: jax.Array) -
 def _next_node(u: jax.Array, src: jax.Array, back: jax.Array, world: World) -> jax.Array:
     """(...) int32 a random other node from src, u uniform in [0, 1); `back` (a node with a route from src) where
     the drawn one has none."""
-    q = world.ped_nodes.shape[0]
-    node = (src + 1 + jnp.minimum(jnp.floor(u * (q - 1)).astype(jnp.int32), q - 2)) % q
-    return jnp.where(world.ped_route_len[src, node] > 0, node, back)
+    q = world.ped_routes.shape[1]
+    node = (src + 1 + jnp.minimum(jnp.floor(u * (q - 1)).astype(jnp.int32), q - 2)) % q + src // q * q
+    return jnp.where(world.ped_route_len[src, node % q] > 0, node, back)
 
 
 def _advance_routes(u: jax.Array, crowd: Crowd, a: jax.Array, b: jax.Array, world: World,
@@ -170,7 +170,7 @@ def _advance_routes(u: jax.Array, crowd: Crowd, a: jax.Array, b: jax.Array, worl
     """Pass the waypoint b once within waypoint_radius of it (the route's end: within lookahead) or beyond it along
     the segment a -> b; at a route's end start a route to a new random node (u (M,) uniform in [0, 1))."""
     t, _, _ = _along(crowd.pos, a, b)
-    n = world.ped_route_len[crowd.src, crowd.dst]
+    n = world.ped_route_len[crowd.src, crowd.dst % world.ped_routes.shape[1]]
     reach = jnp.where(crowd.wp == n - 1, p.lookahead, p.waypoint_radius)
     near = (sq_norm(b - crowd.pos) < reach**2) | (t >= 1.0)
     wp = crowd.wp + near.astype(jnp.int32)
@@ -211,20 +211,21 @@ def _point_on_route(world: World, src: jax.Array, dst: jax.Array, u: jax.Array) 
                                                                                           jax.Array]:
     """The point at fraction u in [0, 1) of the vertices of routes src -> dst (...): (..., 2) position [m],
     (...) int32 index of its next waypoint, (..., 2) unit direction of its segment."""
-    s = u * (world.ped_route_len[src, dst] - 1).astype(jnp.float32)
-    seg = jnp.clip(jnp.floor(s).astype(jnp.int32), 0, world.ped_route_len[src, dst] - 2)
+    n = world.ped_route_len[src, dst % world.ped_routes.shape[1]]
+    s = u * (n - 1).astype(jnp.float32)
+    seg = jnp.clip(jnp.floor(s).astype(jnp.int32), 0, n - 2)
     a, b = _vertex(world, src, dst, seg), _vertex(world, src, dst, seg + 1)
     to = b - a
     return a + (s - seg)[..., None] * to, seg + 1, to / jnp.sqrt(sq_norm(to) + _EPS**2)[..., None]
 
 
 def crowd_reset(key: jax.Array, n_slots: int, count: jax.Array, world: World, avoid_xy: jax.Array,
-                clear: float, p: SocialForceParams, tries: int = 8) -> Crowd:
-    """A crowd of `count` active pedestrians (of n_slots) spread along random routes, each at least `clear` [m]
-    from the points avoid_xy (A, 2) where one can be found among `tries`; walking at its desired speed."""
+                clear: float, p: SocialForceParams, tries: int = 8, building: jax.Array = 0) -> Crowd:
+    """A crowd of `count` active pedestrians (of n_slots) spread along random routes of the building, each at least
+    `clear` [m] from the points avoid_xy (A, 2) where one can be found among `tries`; walking at its desired speed."""
     k_src, k_dst, k_pos, k_speed = jax.random.split(key, 4)
-    n_nodes = world.ped_nodes.shape[0]
-    src = jax.random.randint(k_src, (tries, n_slots), 0, n_nodes)
+    n_nodes = world.ped_routes.shape[1]
+    src = jax.random.randint(k_src, (tries, n_slots), 0, n_nodes) + building * n_nodes
     dst = _next_node(jax.random.uniform(k_dst, (tries, n_slots)), src, src, world)
     pos, wp, direction = _point_on_route(world, src, dst, jax.random.uniform(k_pos, (tries, n_slots)))
     gap = jnp.min(jnp.sqrt(sq_norm(pos[:, :, None] - avoid_xy)), axis=-1)  # (tries, M)

@@ -5,15 +5,22 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from autorl_nav.sim.grid import World
+from autorl_nav.sim.grid import World, n_buildings
 from autorl_nav.sim.robot import wrap_angle
 
 
-def sample_free_points(key: jax.Array, world: World, n: int) -> jax.Array:
-    """(n, 2) uniform random points [m] inside cells of the start region (the robot's disc fits anywhere there)."""
+def sample_building(key: jax.Array, world: World) -> jax.Array:
+    """() int32 a building of the world's pool, uniformly (0, drawing nothing, in a world of one building)."""
+    b = n_buildings(world)
+    return jnp.int32(0) if b == 1 else jax.random.randint(jax.random.fold_in(key, 0xB1D6), (), 0, b)
+
+
+def sample_free_points(key: jax.Array, world: World, n: int, building: jax.Array) -> jax.Array:
+    """(n, 2) uniform random points [m] inside cells of the building's start region (the robot's disc fits anywhere
+    there)."""
     k_cell, k_jit = jax.random.split(key)
     w = world.sector_dist.shape[2]
-    idx = world.free_cells[jax.random.randint(k_cell, (n,), 0, world.n_free)]
+    idx = world.free_cells[world.free_start[building] + jax.random.randint(k_cell, (n,), 0, world.n_free[building])]
     cells = jnp.stack([idx % w, idx // w], -1).astype(jnp.float32)
     return world.origin + (cells + jax.random.uniform(k_jit, (n, 2))) * world.resolution
 

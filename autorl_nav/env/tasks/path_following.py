@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from autorl_nav.env.config import EnvConfig, EnvParams
 from autorl_nav.env.state import PFState, Scenario
-from autorl_nav.env.tasks.base import polar, random_heading
+from autorl_nav.env.tasks.base import polar, random_heading, sample_building
 from autorl_nav.sim.grid import World
 
 MAX_ADVANCE = 3  # waypoints that may be reached in one step
@@ -44,9 +44,11 @@ def vertex_waypoints(path: jax.Array, path_len: jax.Array, m: int) -> tuple[jax.
 
 
 def sample_scenario(key: jax.Array, cfg: EnvConfig, params: EnvParams, world: World) -> Scenario:
-    """A pooled guidance path, in a random direction, starting at its first vertex with a random heading."""
+    """A pooled guidance path of a random building of the world's pool, in a random direction, starting at its first
+    vertex with a random heading."""
     k_path, k_dir, k_head = jax.random.split(key, 3)
-    p = jax.random.randint(k_path, (), 0, world.n_paths)
+    b = sample_building(key, world)
+    p = world.path_start[b] + jax.random.randint(k_path, (), 0, world.n_paths[b])
     path, n = world.paths[p], world.path_lengths[p]
     idx = jnp.arange(path.shape[0])
     reverse = jax.random.bernoulli(k_dir)

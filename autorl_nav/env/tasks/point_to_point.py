@@ -7,20 +7,24 @@ import jax.numpy as jnp
 
 from autorl_nav.env.config import EnvConfig, EnvParams
 from autorl_nav.env.state import P2PState, Scenario
-from autorl_nav.env.tasks.base import in_region, polar, random_heading, sample_free_points
-from autorl_nav.sim.grid import World
+from autorl_nav.env.tasks.base import in_region, polar, random_heading, sample_building, sample_free_points
+from autorl_nav.sim.grid import World, building_at, n_buildings
 
 GOAL_CANDIDATES = 32  # goals drawn per reset at a valid distance; the first inside the start region is taken
 
 
 def sample_scenario(key: jax.Array, cfg: EnvConfig, params: EnvParams, world: World) -> Scenario:
-    """A start pose and a goal in the start region with goal_min_dist <= |goal - start| <= goal_max_dist."""
+    """A start pose and a goal in the start region of a random building of the world's pool, with goal_min_dist <=
+    |goal - start| <= goal_max_dist."""
     k_start, k_dist, k_dir, k_head = jax.random.split(key, 4)
-    start, anywhere = sample_free_points(k_start, world, 2)
+    b = sample_building(key, world)
+    start, anywhere = sample_free_points(k_start, world, 2, b)
     dist = jax.random.uniform(k_dist, (GOAL_CANDIDATES,), minval=params.goal_min_dist, maxval=params.goal_max_dist)
     angle = jax.random.uniform(k_dir, (GOAL_CANDIDATES,), minval=-jnp.pi, maxval=jnp.pi)
     cands = start + dist[:, None] * jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1)
     ok = in_region(world, cands)
+    if n_buildings(world) > 1:  # a neighbour's region in the atlas is not this building's
+        ok = ok & (building_at(world, cands) == b)
     goal = jnp.where(ok.any(), cands[jnp.argmax(ok)], anywhere)  # no candidate fits: any start-region point
     pose = jnp.concatenate([start, random_heading(k_head)[None]])
     path = jnp.zeros((world.paths.shape[1], 2)).at[:].set(goal)
