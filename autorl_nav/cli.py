@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 TRAINING_MAP = "train_gdc3_wing"  # the bundled training building; the others are evaluation buildings
+VALIDATION_FLOORPLANS = 4  # a run over several buildings validates on this many floor plans unless told otherwise
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -36,7 +37,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from autorl_nav.train.ppo import make_ppo_hparams
     from autorl_nav.train.widths import one_unit_warning, parse_widths
 
-    out = Path(args.out or f"runs/{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
+    out = Path(args.out or f"runs/{args.task}_{Path(args.map[0]).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out RUN_DIR", file=sys.stderr)
         return 2
@@ -45,7 +46,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     given = {k: getattr(args, k) for k in ("n_envs", "n_step", "rollout_steps", "epochs", "minibatches", "batch_size",
                                            "updates_per_iter", "policy_delay") if getattr(args, k) is not None}
-    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo, map=args.map,
+    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo, **_pool(args),
                             total_steps=args.steps, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                             buffer_size=args.buffer_size, replay_dtype=args.replay_dtype, update_backend=args.backend,
                             bias_init=args.bias_init, learning_starts=args.learning_starts,
@@ -71,6 +72,50 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pool(args: argparse.Namespace) -> dict:
+    """TrainConfig's buildings from --map (one or more), --procedural, --val-maps and --val-procedural (default:
+    VALIDATION_FLOORPLANS floor plans when the pool holds several buildings, else held-out episodes of the one)."""
+    several = len(args.map) > 1 or args.procedural > 0
+    val_procedural = args.val_procedural
+    if val_procedural is None:
+        val_procedural = VALIDATION_FLOORPLANS if several and not args.val_maps else 0
+    return dict(map=args.map[0], maps=tuple(args.map[1:]), procedural=args.procedural, val_maps=tuple(args.val_maps),
+                val_procedural=val_procedural)
+
+
+def _check_buildings(map_: str, pool: dict) -> None:
+    """MapError or PoolError naming the map when a training or validation building cannot be built."""
+    from autorl_nav.env.world_cache import get_world
+    from autorl_nav.train.buildings import check_apart
+
+    names = [map_, *pool.get("maps", ())]
+    check_apart(names, list(pool.get("val_maps", ())))
+    for name in [*names, *pool.get("val_maps", ())]:
+        get_world(name)
+
+
+def _add_pool_args(parser: argparse.ArgumentParser) -> None:
+    """--map, --procedural, --val-maps, --val-procedural (train and search)."""
+    parser.add_argument("--map", "--maps", dest="map", nargs="+", default=[TRAINING_MAP], metavar="MAP",
+                        help="training buildings: bundled map names or ROS map YAML paths; each episode draws one")
+    parser.add_argument("--procedural", type=_count, default=0, metavar="N",
+                        help="add N random floor plans (sim/floorplans.py) to the training buildings")
+    parser.add_argument("--val-maps", nargs="+", default=[], metavar="MAP",
+                        help="validation buildings (none of the training ones): evaluations and best policies")
+    parser.add_argument("--val-procedural", type=_count, metavar="N",
+                        help=f"validate on N random floor plans of a seed range training never uses (default: "
+                             f"{VALIDATION_FLOORPLANS} when training on several buildings without --val-maps, else "
+                             f"0: held-out episodes in the training building)")
+
+
+def _count(text: str) -> int:
+    """argparse type: an integer 0..254."""
+    value = int(text)
+    if not 0 <= value < 255:
+        raise argparse.ArgumentTypeError(f"must be 0 to 254, got {value}")
+    return value
+
+
 def _warn(message: str | None) -> None:
     """Print a warning line to stderr, if there is one."""
     if message:
@@ -93,7 +138,6 @@ def _cmd_search(args: argparse.Namespace) -> int:
     """Run (or resume) the two-phase AutoRL search and print where its results are."""
     import time
 
-    from autorl_nav.env.world_cache import get_world
     from autorl_nav.search.autorl import Search, SearchSettings, check_before_start
     from autorl_nav.search.executors import check_executor, make_executor
     from autorl_nav.search.storage import keeps_trials, masked
@@ -101,7 +145,7 @@ def _cmd_search(args: argparse.Namespace) -> int:
     from autorl_nav.search.spaces import parse_range
     from autorl_nav.train.widths import PAPER_WIDTHS, one_unit_warning, parse_widths
 
-    out = Path(args.out or f"runs/search_{args.task}_{Path(args.map).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
+    out = Path(args.out or f"runs/search_{args.task}_{Path(args.map[0]).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
         print("autorl-nav: error: --resume needs --out DIR (the search's directory)", file=sys.stderr)
         return 2
@@ -111,14 +155,16 @@ def _cmd_search(args: argparse.Namespace) -> int:
                  if getattr(args, k) is not None}
     if args.trials is not None:
         overrides.update(phase1_trials=args.trials, phase2_trials=args.trials)
-    settings = SearchSettings(task=args.task, map=args.map, preset=get_preset(args.preset, args.algo, **overrides),
+    pool = _pool(args)
+    settings = SearchSettings(task=args.task, map=pool.pop("map"), preset=get_preset(args.preset, args.algo, **overrides),
                               out_dir=str(out), storage=args.storage, study=args.study, seed=args.seed,
                               ranges=dict(parse_range(r) for r in args.range), phase2_objective=args.phase2_objective,
                               backend=args.backend, resume=args.resume, widths=widths,
-                              ephemeral_storage=args.ephemeral_storage)  # PyTorch checked for --backend torch
+                              ephemeral_storage=args.ephemeral_storage, pool={k: v for k, v in pool.items() if v})
+    # (PyTorch checked for --backend torch)
     check_executor(args.executor)  # Ray installed for --executor ray
     check_before_start(settings)  # --out writable, the storage URL usable: nothing made yet
-    get_world(args.map)  # a missing or malformed map fails here, before any training
+    _check_buildings(settings.map, settings.pool)  # a missing or malformed map fails here, before any training
     search = Search(settings)  # checks the ranges and opens the storage, before any training
     if args.resume and not search.stored():
         _warn(f"--resume: no search stored for study {args.study!r} in {masked(settings.storage_url)}; "
@@ -270,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--algo", choices=("ddpg", "ppo"), default="ddpg",
                     help="the learner: ddpg (the paper's) or ppo (docs/training.md)")
     tr.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
-    tr.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
+    _add_pool_args(tr)
     tr.add_argument("--preset", choices=("default", "paper"), default="default", help="reward and shaping preset")
     tr.add_argument("--steps", type=int, default=400_000, help="env steps per agent")
     tr.add_argument("--seeds", type=int, default=3,
@@ -323,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the learner every trial trains: ddpg (the paper's) or ppo (docs/search.md: each preset's "
                          "budget per learner)")
     se.add_argument("--task", choices=("p2p", "pf"), default="p2p", help="p2p: reach a goal, pf: follow a path")
-    se.add_argument("--map", default=TRAINING_MAP, help="bundled map name or ROS map YAML path")
+    _add_pool_args(se)
     se.add_argument("--preset", choices=("quick", "standard", "paper"), default="quick",
                     help="budget: quick (2 cores, <= 15 min), standard (a workstation), paper (a cluster; DDPG only)")
     se.add_argument("--storage", help="Optuna storage URL (default: sqlite file study.db in --out)")

@@ -19,6 +19,8 @@ from autorl_nav.eval.rollout import Trajectory, rollout
 from autorl_nav.policies.base import Policy
 from autorl_nav.sim.grid import World
 
+REVERSAL_SPEED = 0.05  # |v| [m/s] below which a command counts as neither forward nor reverse
+
 EPISODE_SEED = 3_000_017  # root of the scenarios and noise of policy evaluations; training never derives from it
 
 
@@ -30,6 +32,7 @@ class Outcomes(NamedTuple):
     objective: jax.Array  # (n,) true objective at the end (P2P: success; PF: waypoint fraction)
     steps: jax.Array  # (n,) int32 episode length [steps]
     shaped_return: jax.Array  # (n,) sum of the shaped rewards under the rules it ran with
+    reversals: jax.Array  # (n,) int32 switches between forward and reverse commands (reversal_count)
 
 
 class Summary(NamedTuple):
@@ -73,10 +76,23 @@ def run_episodes(env: NavEnv, policy: Policy, params: EnvParams, world: World, s
                                                                                               episode_keys(n, seed))
 
 
+def reversal_count(v: jax.Array, alive: jax.Array) -> jax.Array:
+    """(n,) int32 switches between forward and reverse commands (the paper's twirling): each command of
+    |v| >= REVERSAL_SPEED compared with the previous such one; v [m/s], alive (n, T)."""
+    sign = jnp.where(alive & (jnp.abs(v) >= REVERSAL_SPEED), jnp.sign(v), 0.0)
+
+    def step(last, s):
+        return jnp.where(s != 0, s, last), (s != 0) & (last != 0) & (s != last)
+
+    _, switched = jax.lax.scan(step, jnp.zeros(v.shape[0], v.dtype), sign.T)
+    return switched.sum(0, dtype=jnp.int32)
+
+
 def outcomes(traj: Trajectory) -> Outcomes:
     """Per-episode outcomes of a batch of trajectories (n, ...)."""
     return Outcomes(success=traj.success, collision=jnp.any(traj.collision, -1), objective=traj.objective,
-                    steps=traj.length, shaped_return=traj.rewards.sum(-1))
+                    steps=traj.length, shaped_return=traj.rewards.sum(-1),
+                    reversals=reversal_count(traj.actions[..., 0], traj.alive))
 
 
 def summarize(traj: Trajectory) -> Summary:

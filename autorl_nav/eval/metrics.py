@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 
+from autorl_nav.eval.episodes import reversal_count
 from autorl_nav.eval.rollout import Trajectory
 
 OUTCOMES = ("success", "wall_collision", "ped_collision", "timeout")
-REVERSAL_SPEED = 0.05  # |v| [m/s] below which a command counts as neither forward nor reverse
 
 
 def outcomes(traj: Trajectory) -> np.ndarray:
@@ -17,13 +18,8 @@ def outcomes(traj: Trajectory) -> np.ndarray:
 
 
 def reversals(v: np.ndarray, alive: np.ndarray) -> np.ndarray:
-    """(n,) number of switches between forward and reverse commands (the paper's twirling); v, alive (n, T)."""
-    sign = np.where(alive & (np.abs(v) >= REVERSAL_SPEED), np.sign(v), 0.0)
-    out = np.zeros(len(v), np.int64)
-    for i, s in enumerate(sign):  # compare each moving command with the previous moving one
-        moving = s[s != 0.0]
-        out[i] = int(np.count_nonzero(moving[1:] != moving[:-1]))
-    return out
+    """(n,) number of switches between forward and reverse commands (episodes.reversal_count); v, alive (n, T)."""
+    return np.asarray(reversal_count(jnp.asarray(v), jnp.asarray(alive)), np.int64)
 
 
 def episode_metrics(traj: Trajectory, reference_m: np.ndarray, dt: float) -> dict[str, np.ndarray]:

@@ -49,6 +49,7 @@ class SearchSettings:
     resume: bool = False
     widths: NetworkWidths | None = None  # phase 1's networks and phase 2's trial 0 (None: the task's paper widths)
     ephemeral_storage: bool = False  # a storage in memory is meant: its trials are lost at the end, never resumed
+    pool: dict = field(default_factory=dict)  # TrainConfig's maps, procedural, val_maps, val_procedural where set
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field, and a backend whose package is not installed."""
@@ -134,16 +135,19 @@ class Search:
         preset = {k: v for k, v in asdict(s.preset).items() if k not in JUDGING
                   and not (k == "algo" and v == "ddpg")}  # (a study stored before --algo has no such key)
         widths = {"widths": asdict(s.widths)} if s.widths else {}  # (a study stored before --widths has no such key)
+        pool = {"pool": s.pool} if s.pool else {}  # (nor one of a single building, or stored before pools came)
         return json.loads(json.dumps({"task": s.task, "map": s.map, "preset": preset, "seed": s.seed,
                                       "phase": phase, "space": space_doc(self.spaces[phase]), "reward": reward,
-                                      "phase2_objective": s.phase2_objective, "backend": s.backend, **widths}))
+                                      "phase2_objective": s.phase2_objective, "backend": s.backend, **widths,
+                                      **pool}))
 
     def setup(self, phase: int, params: dict, reward: dict | None, steps: int | None = None):
         """(TrainConfig, Hparams) of a trial of this phase, trained for `steps` (default: the preset's): phase 1's
         params are its reward, phase 2's its networks."""
         reward_values, widths = ((params, self.s.widths) if phase == 1
                                  else (reward, NetworkWidths.from_params(params)))
-        return trial_setup(self.s.task, self.s.map, self.s.preset, reward_values, widths, self.s.backend, steps)
+        return trial_setup(self.s.task, self.s.map, self.s.preset, reward_values, widths, self.s.backend, steps,
+                           self.s.pool)
 
     def score(self, phase: int, outcome: dict) -> float:
         """The value a phase maximizes: the true objective in phase 1, the shaped return (or objective) in
@@ -264,7 +268,7 @@ class Search:
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
         write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
         studies = list(phase_studies(self.storage, self.s.study).values())
-        summary = {"task": self.s.task, "map": self.s.map, "preset": self.s.preset.name, "algo": self.s.preset.algo,
+        summary = {"task": self.s.task, "map": self.s.map, **({"pool": self.s.pool} if self.s.pool else {}), "preset": self.s.preset.name, "algo": self.s.preset.algo,
                    "env_steps_trained": sum(steps_trained(st, self.s.preset.rung_steps) for st in studies),
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,

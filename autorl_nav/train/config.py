@@ -19,6 +19,7 @@ PPO_FIELDS = ("algo", "rollout_steps", "epochs", "minibatches", "value_clip")  #
 # DDPG's options beyond the paper (TD3, Fujimoto et al. 2018; LayerNorm in the critic, as in FastTD3 and CrossQ): a
 # run's files name them only where they differ from these, the paper's DDPG (files read as before they came)
 DDPG_OPTIONS = dict(twin_critics=False, policy_delay=1, critic_layernorm=False)
+POOL_DEFAULTS = dict(maps=(), procedural=0, val_maps=(), val_procedural=0)  # one building; files name them if set
 # parallel-environment DDPG (bench/time_to_success.py's ddpg-parallel; with Hparams target_noise 0.2): 64 environments
 # per agent, 4 updates of 512 per step of all of them (update-to-data 1/16), TD3 and LayerNorm; chosen from two
 # settings measured for 2.5 minutes (docs/training.md)
@@ -36,6 +37,11 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     algo: str = "ddpg"  # the learner: "ddpg" (the paper's) or "ppo"; the fields below say which reads them
     map: str = "train_gdc3_wing"  # bundled map name or ROS map YAML path
+    maps: tuple[str, ...] = ()  # further training buildings: each episode draws one of map, these and the floor plans
+    procedural: int = 0  # random floor plans in the training pool (sim/floorplans.py, seeds from TRAIN_SEEDS)
+    val_maps: tuple[str, ...] = ()  # validation buildings (none of the pool's): evaluations, best policies
+    val_procedural: int = 0  # random validation floor plans (seeds from VALIDATION_SEEDS); with no val_maps either,
+    #   the evaluations run on held-out episodes of the training pool
     actor_widths: tuple[int, ...] = (50, 20, 10)  # the three fields of NetworkWidths (widths), each checked there
     critic_embed: tuple[int, ...] = (50, 20)  # observation embedding; () joins the action at the input
     critic_joint: tuple[int, ...] = (10, 10)  # layers after the action joins
@@ -82,6 +88,10 @@ class TrainConfig:
             "bias_init": self.bias_init in BIAS_INITS,
             "algo": self.algo in ALGOS and (self.algo == "ddpg" or self.update_backend == "jax"),
             "policy_delay": self.policy_delay >= 1,
+            "procedural": isinstance(self.procedural, int) and 0 <= self.procedural < 255,
+            "val_procedural": isinstance(self.val_procedural, int) and 0 <= self.val_procedural < 255,
+            "maps": isinstance(self.maps, tuple) and all(isinstance(m, str) and m for m in self.maps),
+            "val_maps": isinstance(self.val_maps, tuple) and all(isinstance(m, str) and m for m in self.val_maps),
             "rollout_steps": self.rollout_steps >= 1,
             "epochs": self.epochs >= 1,
             "minibatches": self.minibatches >= 1 and (self.n_envs * self.rollout_steps) % self.minibatches == 0,
@@ -96,10 +106,10 @@ class TrainConfig:
 
     def for_chunk(self) -> TrainConfig:
         """The static argument of the compiled init and chunk: this config with what they never read (the budget,
-        the evaluation settings, the map's name, the backend) at fixed values, so that trainings of one shape and
+        the evaluation settings, the buildings' names, the backend) at fixed values, so that trainings of one shape and
         different lengths (successive halving's rungs) share one compiled program."""
         return replace(self, map="", total_steps=self.n_envs, eval_every=1, eval_episodes=1, eval_max_steps=1,
-                       update_backend="jax")
+                       update_backend="jax", **POOL_DEFAULTS)
 
     def for_eval(self) -> TrainConfig:
         """The static argument of the compiled evaluation: the env and the evaluation settings only, so that

@@ -28,6 +28,7 @@ class EvalStats(NamedTuple):
     success: jax.Array  # () success rate
     collision: jax.Array  # () fraction that ended in a collision
     shaped_return: jax.Array  # () shaped return under the training rules
+    reversals: jax.Array  # () forward/reverse switches per episode under evaluation rules (the paper's twirling)
 
 
 def eval_scenarios(cfg: TrainConfig, params: EnvParams, world: World, seed: int = EVAL_SEED) -> Scenario:
@@ -57,4 +58,5 @@ def evaluate(cfg: TrainConfig, actor: list, params: EnvParams, world: World, sce
     ev, tr = (outcomes(jax.tree.map(lambda a: a[i], both)) for i in (0, 1))
     n = cfg.eval_episodes
     return EvalStats(objective=ev.objective.mean(), objective_se=ev.objective.std() / jnp.sqrt(n),
-                     success=ev.success.mean(), collision=ev.collision.mean(), shaped_return=tr.shaped_return.mean())
+                     success=ev.success.mean(), collision=ev.collision.mean(), shaped_return=tr.shaped_return.mean(),
+                     reversals=ev.reversals.mean())

@@ -15,8 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from autorl_nav.env.world_cache import get_world
-from autorl_nav.sim.grid import WorldConfig, cache_dir
+from autorl_nav.sim.grid import cache_dir
+from autorl_nav.train.buildings import run_worlds
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train import learners
 from autorl_nav.train.devices import placed_like, population_sharding, spread
@@ -24,7 +24,6 @@ from autorl_nav.train.huge_pages import advise_huge_pages, huge_pages_enabled
 from autorl_nav.train.run_dir import RunDir
 from autorl_nav.train.evaluate import EVAL_SEED, EvalStats, eval_scenarios, evaluate
 
-EVAL_PATH_SEED = 1_000_003  # PF evaluation paths come from a pool that training never samples
 
 
 def _placed(tree, sharding):
@@ -85,12 +84,9 @@ def enable_compilation_cache() -> None:
     jax.config.update("jax_compilation_cache_max_size", 8 * 2**30)  # [bytes]; least recently used go first
 
 
-def worlds(cfg: TrainConfig):
-    """(training world, evaluation world): the same building, PF evaluation paths from a separate pool."""
-    train = get_world(cfg.map, WorldConfig(robot_radius=cfg.env.robot_radius))
-    if cfg.env.task == "pf":
-        return train, get_world(cfg.map, WorldConfig(robot_radius=cfg.env.robot_radius, seed=EVAL_PATH_SEED))
-    return train, train
+def worlds(cfg: TrainConfig, copies: int = 1):
+    """(training world, validation world) of a run (train/buildings.run_worlds); copies: devices that hold them."""
+    return run_worlds(cfg, copies)
 
 
 def agent_sharding(cfg: TrainConfig, k: int):
@@ -139,11 +135,11 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         raise ValueError(f"key must hold one key per agent: {k} agents, got shape {np.shape(jax.random.key_data(key))}")
     run = RunDir(out_dir, cfg, hparams) if out_dir is not None else None
     from_checkpoint = run is not None and run.prepare(resume)  # a refused directory costs no compile
+    sharding = agent_sharding(cfg, k) if split else None
     if world is None:
-        world, eval_world = worlds(cfg)
+        world, eval_world = worlds(cfg, copies=1 if sharding is None else len(sharding.device_set))
     eval_world = world if eval_world is None else eval_world
     scenarios = eval_scenarios(cfg, jax.tree.map(lambda a: a[0], hparams.env), eval_world)
-    sharding = agent_sharding(cfg, k) if split else None
     hparams, key = spread((hparams, key), sharding)
     world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
     state = _init(cfg.for_chunk(), hparams, world, key, sharding)

@@ -15,7 +15,7 @@ import numpy as np
 
 from autorl_nav.files import TRAINING_RUN_FILES, replace_file
 from autorl_nav.train import learners
-from autorl_nav.train.config import DDPG_OPTIONS, PPO_FIELDS, TrainConfig
+from autorl_nav.train.config import DDPG_OPTIONS, POOL_DEFAULTS, PPO_FIELDS, TrainConfig
 from autorl_nav.train.learners import LOSS_COLUMNS
 from autorl_nav.train.evaluate import EvalStats
 
@@ -77,9 +77,11 @@ def train_columns(cfg: TrainConfig) -> tuple[str, ...]:
 
 def config_dict(cfg: TrainConfig) -> dict:
     """TrainConfig as plain JSON data; a DDPG run's leaves out PPO's fields, and every run DDPG's options where
-    they are the paper's (DDPG_OPTIONS): its files read as before those came."""
+    they are the paper's (DDPG_OPTIONS) and the pool's where it is one building (POOL_DEFAULTS): its files read as
+    before those came."""
     doc = json.loads(json.dumps(dataclasses.asdict(cfg)))
-    doc = {k: v for k, v in doc.items() if not (k in DDPG_OPTIONS and v == DDPG_OPTIONS[k])}
+    defaults = {**DDPG_OPTIONS, **{k: list(v) if isinstance(v, tuple) else v for k, v in POOL_DEFAULTS.items()}}
+    doc = {k: v for k, v in doc.items() if not (k in defaults and v == defaults[k])}
     return {k: v for k, v in doc.items() if k not in PPO_FIELDS} if cfg.algo == "ddpg" else doc
 
 
@@ -228,7 +230,9 @@ class RunDir:
         if not self._made_here(meta.get("config"), meta.get("hparams")):
             raise CheckpointError(f"{path}.json: made with a different config or hparams than this run's "
                                   f"(see {self.root / 'config.json'}); start a new run directory instead")
-        history = [(s, EvalStats(**{f: np.asarray(v) for f, v in e.items()})) for s, e in meta["history"]]
+        nan = np.full(self.k, np.nan)  # a field that a checkpoint of an earlier version lacks (reversals)
+        history = [(s, EvalStats(**{f: np.asarray(e.get(f, nan)) for f in EvalStats._fields}))
+                   for s, e in meta["history"]]
         return state, history
 
     # --- results ----------------------------------------------------------------------------------

@@ -1,0 +1,73 @@
+"""A run's buildings (train/buildings.py): the training pool and validation buildings kept apart, a pool that does
+not fit refused, and training over a pool validated on other buildings."""
+
+import json
+from importlib import resources
+
+import jax
+import numpy as np
+import pytest
+
+from autorl_nav.env.config import make_params
+from autorl_nav.sim import floorplans
+from autorl_nav.sim.grid import building_at
+from autorl_nav.sim.pool import PoolError
+from autorl_nav.train import buildings
+from autorl_nav.train.config import make_train_config, stack_hparams
+from autorl_nav.train.ppo import make_ppo_hparams
+
+
+@pytest.fixture(autouse=True)
+def small_plans(monkeypatch):
+    """Floor plans of 12-16 m: quick to build."""
+    monkeypatch.setattr(buildings, "random_floorplan", lambda seed: floorplans.random_floorplan(seed, size_m=(12, 16)))
+    buildings.building.cache_clear()
+    yield
+    buildings.building.cache_clear()
+
+
+def test_validation_never_uses_a_training_building(tmp_path):
+    cfg = make_train_config("p2p", maps=("radish_intel",), procedural=200, val_procedural=200)
+    train, val = buildings.training_names(cfg), buildings.validation_names(cfg)
+    assert len(train) == 202 and len(val) == 200 and not set(train) & set(val)
+    with pytest.raises(PoolError, match="radish_intel: is a training building and a validation building"):
+        buildings.check_apart(train, ["radish_intel"])
+    copy = tmp_path / "copy.yaml"
+    copy.symlink_to(resources.files("autorl_nav.maps") / "radish_intel.yaml")
+    with pytest.raises(PoolError, match="copy.yaml"):
+        buildings.check_apart(train, [str(copy)])
+    with pytest.raises(PoolError, match="is a training building"):
+        buildings.run_worlds(make_train_config("p2p", val_maps=("train_gdc3_wing",)))
+
+
+def test_a_pool_that_does_not_fit_is_refused(monkeypatch):
+    monkeypatch.setattr(buildings, "available_bytes", lambda: 2**20)
+    with pytest.raises(PoolError, match=r"a pool of 3 buildings needs .* GiB .* floorplan:0 \d+ MiB"):
+        buildings.run_worlds(make_train_config("p2p", procedural=2))
+
+
+@pytest.mark.parametrize("task", ["p2p", "pf"])
+def test_pool_and_validation_worlds(task):
+    cfg = make_train_config(task, procedural=2, val_procedural=2)
+    train, val = buildings.run_worlds(cfg)
+    assert train.n_free.shape == (3,) and val.n_free.shape == (2,)
+    one, again = buildings.run_worlds(make_train_config(task))
+    assert one.n_free.shape == (1,) and (again is one) == (task == "p2p")  # PF: evaluation paths of their own
+
+
+def test_a_pool_run_records_its_buildings_and_its_twirling(tmp_path):
+    from autorl_nav.train.loop import train
+
+    cfg = make_train_config("p2p", algo="ppo", procedural=2, val_procedural=1, n_envs=16, rollout_steps=8,
+                            minibatches=2, iters_per_chunk=2, total_steps=512, eval_every=256, eval_episodes=8,
+                            eval_max_steps=40)
+    hp = stack_hparams([make_ppo_hparams(make_params("p2p"))])
+    result = train(cfg, hp, jax.vmap(jax.random.key)(np.arange(1)), out_dir=tmp_path, progress=False)
+    doc = json.loads((tmp_path / "config.json").read_text())["train"]
+    assert doc["procedural"] == 2 and doc["val_procedural"] == 1 and "maps" not in doc
+    header = (tmp_path / "eval.csv").read_text().splitlines()[0].split(",")
+    assert "reversals" in header
+    assert np.all(result.curves["reversals"] >= 0)
+    pool_world, _ = buildings.run_worlds(cfg)
+    starts = building_at(pool_world, result.state.env.pose[0, :, :2])
+    assert set(np.asarray(starts).tolist()) == {0, 1, 2}
