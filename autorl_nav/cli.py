@@ -36,6 +36,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from autorl_nav.train.loop import train
     from autorl_nav.train.ppo import make_ppo_hparams
     from autorl_nav.train.widths import one_unit_warning, parse_widths
+    from autorl_nav.search.presets import with_pedestrians
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map[0]).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
@@ -46,7 +47,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return 2
     given = {k: getattr(args, k) for k in ("n_envs", "n_step", "rollout_steps", "epochs", "minibatches", "batch_size",
                                            "updates_per_iter", "policy_delay") if getattr(args, k) is not None}
-    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo, **_pool(args),
+    cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo,
+                            **with_pedestrians(_pool(args)),
                             total_steps=args.steps, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                             buffer_size=args.buffer_size, replay_dtype=args.replay_dtype, update_backend=args.backend,
                             bias_init=args.bias_init, learning_starts=args.learning_starts,
@@ -73,14 +75,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _pool(args: argparse.Namespace) -> dict:
-    """TrainConfig's buildings from --map (one or more), --procedural, --val-maps and --val-procedural (default:
-    VALIDATION_FLOORPLANS floor plans when the pool holds several buildings, else held-out episodes of the one)."""
+    """Where a run trains: TrainConfig's buildings from --map (one or more), --procedural, --val-maps and
+    --val-procedural (default: VALIDATION_FLOORPLANS floor plans when the pool holds several buildings, else held-out
+    episodes of the one), and --pedestrians (lo, hi) or None (search.presets.trial_setup's pool)."""
     several = len(args.map) > 1 or args.procedural > 0
     val_procedural = args.val_procedural
     if val_procedural is None:
         val_procedural = VALIDATION_FLOORPLANS if several and not args.val_maps else 0
     return dict(map=args.map[0], maps=tuple(args.map[1:]), procedural=args.procedural, val_maps=tuple(args.val_maps),
-                val_procedural=val_procedural)
+                val_procedural=val_procedural, pedestrians=args.pedestrians)
 
 
 def _check_buildings(map_: str, pool: dict) -> None:
@@ -88,7 +91,7 @@ def _check_buildings(map_: str, pool: dict) -> None:
     from autorl_nav.env.world_cache import get_world
     from autorl_nav.train.buildings import check_apart
 
-    names = [map_, *pool.get("maps", ())]
+    names = [map_, *pool.get("maps", ())]  # (--pedestrians is checked by argparse)
     check_apart(names, list(pool.get("val_maps", ())))
     for name in [*names, *pool.get("val_maps", ())]:
         get_world(name)
@@ -102,10 +105,23 @@ def _add_pool_args(parser: argparse.ArgumentParser) -> None:
                         help="add N random floor plans (sim/floorplans.py) to the training buildings")
     parser.add_argument("--val-maps", nargs="+", default=[], metavar="MAP",
                         help="validation buildings (none of the training ones): evaluations and best policies")
+    parser.add_argument("--pedestrians", type=_crowd, metavar="LO:HI",
+                        help="pedestrians in training: each episode draws LO..HI of them walking (N: always N)")
     parser.add_argument("--val-procedural", type=_count, metavar="N",
                         help=f"validate on N random floor plans of a seed range training never uses (default: "
                              f"{VALIDATION_FLOORPLANS} when training on several buildings without --val-maps, else "
                              f"0: held-out episodes in the training building)")
+
+
+def _crowd(text: str) -> tuple[int, int]:
+    """argparse type: 'LO:HI' or 'N' pedestrians, 0 <= LO <= HI <= 200."""
+    try:
+        lo, hi = (int(v) for v in text.split(":")) if ":" in text else (int(text),) * 2
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be N or LO:HI integers, got {text!r}") from None
+    if not 0 <= lo <= hi <= 200:
+        raise argparse.ArgumentTypeError(f"must satisfy 0 <= LO <= HI <= 200, got {text!r}")
+    return lo, hi
 
 
 def _count(text: str) -> int:

@@ -234,3 +234,18 @@ def test_a_new_episode_moves_only_the_pedestrians_near_its_start_and_goal():
     assert np.array_equal(np.asarray(after.pos)[~near], np.asarray(crowd.pos)[~near])  # the others walk on
     assert np.array_equal(np.asarray(after.active), np.asarray(crowd.active))
     assert np.array_equal(np.asarray(after.dst), np.asarray(crowd.dst))  # moved along their own routes
+
+
+def test_a_training_crowd_draws_its_size_per_episode(room_world):
+    env = NavEnv(make_config("p2p", n_pedestrians=6, ped_count_min=2))
+    params = make_params("p2p")
+    keys = jax.random.split(jax.random.key(1), 300)
+    state, _ = jax.vmap(lambda k: env.reset(k, params, room_world))(keys)
+    counts = np.asarray(state.crowd.active.sum(-1))
+    assert set(counts.tolist()) == set(range(2, 7))
+    ended = state._replace(done=jnp.ones_like(state.done))
+    step = jax.vmap(lambda k, s: env.autoreset_step(k, s, jnp.zeros(2), params, room_world))
+    again = np.asarray(step(jax.random.split(jax.random.key(2), 300), ended)[0].crowd.active.sum(-1))
+    assert (again != counts).mean() > 0.5  # every new episode draws its own
+    with pytest.raises(ValueError, match="ped_count_min"):
+        make_config("p2p", n_pedestrians=3, ped_count_min=4)

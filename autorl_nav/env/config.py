@@ -46,6 +46,8 @@ class EnvConfig:
     w_max: float = 1.0  # [rad/s]
     robot_radius: float = 0.15  # [m]
     n_pedestrians: int = 0  # pedestrian slots (EnvParams.ped_count of them walk)
+    ped_count_min: int = -1  # >= 0: each episode draws its walking count from ped_count_min..n_pedestrians instead
+    #   (training among crowds of every size); -1: EnvParams.ped_count walk
     ped_substeps: int = 1  # social force integration steps per control period
 
     def __post_init__(self) -> None:
@@ -64,6 +66,7 @@ class EnvConfig:
             "w_max": self.w_max > 0,
             "robot_radius": self.robot_radius > 0,
             "n_pedestrians": self.n_pedestrians >= 0,
+            "ped_count_min": -1 <= self.ped_count_min <= self.n_pedestrians,
             "ped_substeps": self.ped_substeps >= 1,
             "pf_targets": self.pf_targets in ("densified", "vertices"),
         }

@@ -63,12 +63,16 @@ class NavEnv:
 
     def _start(self, key: jax.Array, params: EnvParams, world: World, scenario: Scenario,
                crowd: Crowd | None = None) -> EnvState:
-        """State at a scenario's start, before its first observation frame. Pedestrians are drawn from key, or
-        (autoreset in one building) the given crowd walks on, with those near the new start or goal moved away."""
+        """State at a scenario's start, before its first observation frame. Pedestrians are drawn from key (their
+        count too with ped_count_min), or (autoreset in one building, a fixed count) the given crowd walks on, with
+        those near the new start or goal moved away."""
         avoid = jnp.stack([scenario.pose[:2], scenario.goal]).astype(jnp.float32)
         sfp = social_force_params(params)
-        if crowd is None or n_buildings(world) > 1:  # in a pool the next episode may lie in another building
-            crowd = crowd_reset(key, self.cfg.n_pedestrians, params.ped_count, world, avoid, params.ped_spawn_clear, sfp,
+        drawn = self.cfg.ped_count_min >= 0
+        if crowd is None or n_buildings(world) > 1 or drawn:  # a pool's next episode may lie in another building
+            count = jax.random.randint(jax.random.fold_in(key, 0x9ED), (), self.cfg.ped_count_min,
+                                       self.cfg.n_pedestrians + 1) if drawn else params.ped_count
+            crowd = crowd_reset(key, self.cfg.n_pedestrians, count, world, avoid, params.ped_spawn_clear, sfp,
                                 building=building_at(world, scenario.pose[:2]))
         elif self.cfg.n_pedestrians:
             crowd = clear_start(key, crowd, world, avoid, params.ped_spawn_clear)

@@ -108,7 +108,7 @@ class Evaluation:
     def run_block(self, entrant: Entrant, cell: Cell) -> tuple[list[dict], Trajectory, EpisodeSet]:
         """Rows of one policy on one cell, its trajectories and episodes."""
         slots = 0 if cell.pedestrians == 0 else PED_SLOTS
-        cfg = dataclasses.replace(entrant.cfg, n_pedestrians=slots)
+        cfg = dataclasses.replace(entrant.cfg, n_pedestrians=slots, ped_count_min=-1)  # the cell's count
         world = get_world(cell.building)
         eset = self.episode_set(cell)
         params = make_params(cfg.task, ped_count=cell.pedestrians, **cell.noise_overrides())

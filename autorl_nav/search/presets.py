@@ -115,19 +115,30 @@ def reward_overrides(task: str, values: dict) -> tuple[dict, dict]:
     return static, params
 
 
+def with_pedestrians(pool: dict) -> dict:
+    """make_train_config's arguments of a pool dict (TrainConfig fields, and 'pedestrians': (lo, hi) or None as
+    EnvConfig's n_pedestrians = hi slots of which each episode draws lo..hi walking)."""
+    pool = dict(pool)
+    crowd = pool.pop("pedestrians", None)
+    if crowd:
+        pool["env_overrides"] = {**pool.get("env_overrides", {}), "n_pedestrians": int(crowd[1]),
+                                 "ped_count_min": int(crowd[0])}
+    return pool
+
+
 def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: NetworkWidths | None = None,
                 backend: str = "jax", steps: int | None = None, pool: dict | None = None
                 ) -> tuple[TrainConfig, Hparams | PPOHparams]:
     """(TrainConfig, hparams of the preset's learner) of one trial: phase-1 values `reward`, networks `widths`
-    (None: the task's paper widths), trained for `steps` (None: the preset's), over the buildings of `pool`
-    (TrainConfig's maps, procedural, val_maps, val_procedural; None: map alone). Only total_steps depends on
+    (None: the task's paper widths), trained for `steps` (None: the preset's), over the buildings and crowds of
+    `pool` (with_pedestrians; None: map alone, no pedestrians). Only total_steps depends on
     `steps`, so a shorter run is exactly the start of the full one."""
     static, params = reward_overrides(task, reward)
+    where = with_pedestrians({**(pool or {}), "env_overrides": static})
     cfg = make_train_config(task, "default", widths, algo=preset.algo, map=map_, total_steps=steps or preset.steps,
                             n_envs=preset.n_envs, buffer_size=preset.buffer_size, eval_every=preset.eval_every,
                             eval_episodes=preset.eval_episodes, eval_max_steps=preset.eval_max_steps,
-                            update_backend=backend,
-                            learning_starts=min(5_000, preset.steps // 4), env_overrides=static, **(pool or {}))
+                            update_backend=backend, learning_starts=min(5_000, preset.steps // 4), **where)
     if preset.algo == "ppo":
         return cfg, make_ppo_hparams(make_params(task, "default", **params))
     return cfg, make_hparams(task, "default", **params)

@@ -80,9 +80,16 @@ def config_dict(cfg: TrainConfig) -> dict:
     they are the paper's (DDPG_OPTIONS) and the pool's where it is one building (POOL_DEFAULTS): its files read as
     before those came."""
     doc = json.loads(json.dumps(dataclasses.asdict(cfg)))
+    doc["env"] = env_dict(cfg.env)
     defaults = {**DDPG_OPTIONS, **{k: list(v) if isinstance(v, tuple) else v for k, v in POOL_DEFAULTS.items()}}
     doc = {k: v for k, v in doc.items() if not (k in defaults and v == defaults[k])}
     return {k: v for k, v in doc.items() if k not in PPO_FIELDS} if cfg.algo == "ddpg" else doc
+
+
+def env_dict(env) -> dict:
+    """EnvConfig as plain data, without ped_count_min where it is -1 (files read as before it came)."""
+    doc = dataclasses.asdict(env)
+    return {k: v for k, v in doc.items() if not (k == "ped_count_min" and v == -1)}
 
 
 DEPLOY_PARAMS = ("goal_radius", "eval_goal_radius", "wp_spacing", "wp_radius")  # EnvParams a deployed policy needs
@@ -245,7 +252,8 @@ class RunDir:
         low, high = env.action_bounds
         actor, scale = jax.tree.map(np.asarray, learners.actor(self.cfg, jax.tree.map(lambda a: a[i], state)))
         task = {k: float(np.asarray(getattr(self.hp.env, k))[i]) for k in DEPLOY_PARAMS}
-        return save_policy(self.root / "policies" / name, actor, scale, low, high, dataclasses.asdict(env),
+        return save_policy(self.root / "policies" / name, actor, scale, low, high,
+                           env_dict(dataclasses.replace(env, ped_count_min=-1)),  # a policy's crowd is where it runs
                            meta={"agent": i, "env_params": task, **self.learner_meta(), **meta})
 
     def learner_meta(self) -> dict:
