@@ -83,7 +83,7 @@ def _pool(args: argparse.Namespace) -> dict:
     if val_procedural is None:
         val_procedural = VALIDATION_FLOORPLANS if several and not args.val_maps else 0
     return dict(map=args.map[0], maps=tuple(args.map[1:]), procedural=args.procedural, val_maps=tuple(args.val_maps),
-                val_procedural=val_procedural, pedestrians=args.pedestrians)
+                val_procedural=val_procedural, curriculum=args.curriculum, pedestrians=args.pedestrians)
 
 
 def _check_buildings(map_: str, pool: dict) -> None:
@@ -107,6 +107,8 @@ def _add_pool_args(parser: argparse.ArgumentParser) -> None:
                         help="validation buildings (none of the training ones): evaluations and best policies")
     parser.add_argument("--pedestrians", type=_crowd, metavar="LO:HI",
                         help="pedestrians in training: each episode draws LO..HI of them walking (N: always N)")
+    parser.add_argument("--curriculum", action="store_true",
+                        help="draw the training buildings for learnability, p(1-p) of their current success")
     parser.add_argument("--val-procedural", type=_count, metavar="N",
                         help=f"validate on N random floor plans of a seed range training never uses (default: "
                              f"{VALIDATION_FLOORPLANS} when training on several buildings without --val-maps, else "

@@ -1,6 +1,7 @@
 """A run's buildings (train/buildings.py): the training pool and validation buildings kept apart, a pool that does
 not fit refused, and training over a pool validated on other buildings."""
 
+import csv
 import json
 from importlib import resources
 
@@ -14,6 +15,7 @@ from autorl_nav.sim.grid import building_at
 from autorl_nav.sim.pool import PoolError
 from autorl_nav.train import buildings
 from autorl_nav.train.config import make_train_config, stack_hparams
+from autorl_nav.train.curriculum import learnability_weights
 from autorl_nav.train.ppo import make_ppo_hparams
 
 
@@ -60,14 +62,42 @@ def test_a_pool_run_records_its_buildings_and_its_twirling(tmp_path):
 
     cfg = make_train_config("p2p", algo="ppo", procedural=2, val_procedural=1, n_envs=16, rollout_steps=8,
                             minibatches=2, iters_per_chunk=2, total_steps=512, eval_every=256, eval_episodes=8,
-                            eval_max_steps=40)
+                            eval_max_steps=40, curriculum=True, curriculum_episodes=4)
     hp = stack_hparams([make_ppo_hparams(make_params("p2p"))])
     result = train(cfg, hp, jax.vmap(jax.random.key)(np.arange(1)), out_dir=tmp_path, progress=False)
     doc = json.loads((tmp_path / "config.json").read_text())["train"]
-    assert doc["procedural"] == 2 and doc["val_procedural"] == 1 and "maps" not in doc
+    assert doc["procedural"] == 2 and doc["val_procedural"] == 1 and "maps" not in doc and doc["curriculum"]
+    rows = list(csv.DictReader((tmp_path / "curriculum.csv").open()))
+    assert [int(r["env_steps"]) for r in rows] == [256] * 3 + [512] * 3
+    assert [r["name"] for r in rows[:3]] == ["train_gdc3_wing", "floorplan:0", "floorplan:1"]
+    assert abs(sum(float(r["weight"]) for r in rows[3:]) - 1) < 1e-6
+    saved = json.loads((tmp_path / "checkpoint.json").read_text())["meta"]["building_weights"]
+    np.testing.assert_allclose(saved, [float(r["weight"]) for r in rows[3:]], rtol=1e-6)
     header = (tmp_path / "eval.csv").read_text().splitlines()[0].split(",")
     assert "reversals" in header
     assert np.all(result.curves["reversals"] >= 0)
     pool_world, _ = buildings.run_worlds(cfg)
     starts = building_at(pool_world, result.state.env.pose[0, :, :2])
     assert set(np.asarray(starts).tolist()) == {0, 1, 2}
+
+
+def test_learnability_weights_favour_the_half_solved():
+    w = learnability_weights(np.array([0.0, 0.5, 1.0, 0.9]))
+    assert abs(w.sum() - 1) < 1e-12 and w.argmax() == 1
+    assert w[0] == w[2] == pytest.approx(0.1 * w[1]) and w[1] > w[3] > w[0]
+    np.testing.assert_allclose(learnability_weights(np.zeros(3)), [1 / 3] * 3)
+
+
+def test_episodes_draw_buildings_by_their_weights():
+    from autorl_nav.env.config import make_config
+    from autorl_nav.env.env import NavEnv
+
+    cfg = make_train_config("p2p", procedural=2)
+    world, _ = buildings.run_worlds(cfg)
+    env, params = NavEnv(make_config("p2p")), make_params("p2p")
+    keys = jax.random.split(jax.random.key(0), 800)
+    for weights, share in (([0.0, 1.0, 0.0], [0, 1, 0]), ([1.0, 3.0, 0.0], [0.25, 0.75, 0])):
+        w = world._replace(building_weights=jax.numpy.asarray(weights))
+        scn = jax.vmap(lambda k: env.sample_scenario(k, params, w))(keys)
+        counts = np.bincount(np.asarray(building_at(w, scn.pose[:, :2])), minlength=3) / 800
+        np.testing.assert_allclose(counts, share, atol=0.05)

@@ -71,6 +71,7 @@ class World(NamedTuple):
     n_free: jax.Array  # (B,) int32: how many cells each building has there
     region: jax.Array  # (H, W) bool: the same cells as a mask
     building: jax.Array  # (H, W) uint8: the building each cell belongs to (sim/pool.py; all 0 in one building)
+    building_weights: jax.Array  # (B,) float32: how often episodes draw each building, relative (a curriculum's)
     paths: jax.Array  # (P, V, 2) float32: guidance path vertices [m], padded with the last vertex, by building
     path_lengths: jax.Array  # (P,) int32: vertex count of each path
     path_start: jax.Array  # (B,) int32: where each building's paths begin in paths
@@ -173,6 +174,7 @@ def build_world(occ_map: OccupancyMap, cfg: WorldConfig = WorldConfig(), paths: 
         n_free=jnp.array([len(free)], jnp.int32),
         region=jnp.asarray(geo.region),
         building=jnp.zeros(geo.region.shape, jnp.uint8),
+        building_weights=jnp.ones(1, jnp.float32),
         paths=jnp.asarray(verts, jnp.float32),
         path_lengths=jnp.asarray(counts, jnp.int32),
         path_start=jnp.zeros(1, jnp.int32),

@@ -124,6 +124,7 @@ def pool_world(worlds: list[World], names: list[str] | None = None) -> World:
         sector_dist=jnp.asarray(sector), nearest=jnp.asarray(nearest),
         free_cells=jnp.asarray(np.concatenate(free).astype(np.int32)), free_start=jnp.asarray(starts(free)),
         n_free=jnp.asarray(counts(free)), region=jnp.asarray(region), building=jnp.asarray(building),
+        building_weights=jnp.ones(len(worlds), jnp.float32),
         paths=jnp.asarray(np.concatenate(paths)), path_lengths=jnp.asarray(np.concatenate(path_len)),
         path_start=jnp.asarray(starts(paths)), n_paths=jnp.asarray(counts(paths)),
         ped_nodes=jnp.asarray(np.concatenate(nodes)), ped_routes=jnp.asarray(np.concatenate(routes)),

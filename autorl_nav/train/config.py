@@ -19,7 +19,8 @@ PPO_FIELDS = ("algo", "rollout_steps", "epochs", "minibatches", "value_clip")  #
 # DDPG's options beyond the paper (TD3, Fujimoto et al. 2018; LayerNorm in the critic, as in FastTD3 and CrossQ): a
 # run's files name them only where they differ from these, the paper's DDPG (files read as before they came)
 DDPG_OPTIONS = dict(twin_critics=False, policy_delay=1, critic_layernorm=False)
-POOL_DEFAULTS = dict(maps=(), procedural=0, val_maps=(), val_procedural=0)  # one building; files name them if set
+POOL_DEFAULTS = dict(maps=(), procedural=0, val_maps=(), val_procedural=0, curriculum=False,
+                     curriculum_episodes=16)  # one building, drawn always: a run's files name them where set
 # parallel-environment DDPG (bench/time_to_success.py's ddpg-parallel; with Hparams target_noise 0.2): 64 environments
 # per agent, 4 updates of 512 per step of all of them (update-to-data 1/16), TD3 and LayerNorm; chosen from two
 # settings measured for 2.5 minutes (docs/training.md)
@@ -42,6 +43,8 @@ class TrainConfig:
     val_maps: tuple[str, ...] = ()  # validation buildings (none of the pool's): evaluations, best policies
     val_procedural: int = 0  # random validation floor plans (seeds from VALIDATION_SEEDS); with no val_maps either,
     #   the evaluations run on held-out episodes of the training pool
+    curriculum: bool = False  # draw the pool's buildings for learnability (train/curriculum.py), updated at evaluations
+    curriculum_episodes: int = 16  # the curriculum's probe episodes per building and agent at each evaluation
     actor_widths: tuple[int, ...] = (50, 20, 10)  # the three fields of NetworkWidths (widths), each checked there
     critic_embed: tuple[int, ...] = (50, 20)  # observation embedding; () joins the action at the input
     critic_joint: tuple[int, ...] = (10, 10)  # layers after the action joins
@@ -92,6 +95,8 @@ class TrainConfig:
             "val_procedural": isinstance(self.val_procedural, int) and 0 <= self.val_procedural < 255,
             "maps": isinstance(self.maps, tuple) and all(isinstance(m, str) and m for m in self.maps),
             "val_maps": isinstance(self.val_maps, tuple) and all(isinstance(m, str) and m for m in self.val_maps),
+            "curriculum": not self.curriculum or len(self.maps) + self.procedural > 0,  # a pool to draw from
+            "curriculum_episodes": self.curriculum_episodes >= 1,
             "rollout_steps": self.rollout_steps >= 1,
             "epochs": self.epochs >= 1,
             "minibatches": self.minibatches >= 1 and (self.n_envs * self.rollout_steps) % self.minibatches == 0,

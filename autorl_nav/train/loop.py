@@ -16,7 +16,8 @@ import numpy as np
 from tqdm import tqdm
 
 from autorl_nav.sim.grid import cache_dir
-from autorl_nav.train.buildings import run_worlds
+from autorl_nav.train.buildings import run_worlds, training_names
+from autorl_nav.train.curriculum import learnability_weights, population_success
 from autorl_nav.train.config import Hparams, TrainConfig
 from autorl_nav.train import learners
 from autorl_nav.train.devices import placed_like, population_sharding, spread
@@ -144,9 +145,13 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
     world, eval_world, scenarios = spread((world, eval_world, scenarios), sharding, replicate=True)
     state = _init(cfg.for_chunk(), hparams, world, key, sharding)
     history: list[tuple[int, EvalStats]] = []
+    weights = None  # the curriculum's (B,) draw weights; None: uniform
     if from_checkpoint:
         loaded, history = run.load(state)
         state = placed_like(loaded, state)
+        weights = run.building_weights
+        if weights is not None:
+            world = world._replace(building_weights=spread(jnp.asarray(weights), sharding, replicate=True))
     if run is not None:
         run.begin()
     advise_huge_pages(learners.replay_memory(state))  # for the whole run: chunks donate the state, buffers stay put
@@ -171,11 +176,18 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
             last_eval = jax.tree.map(np.asarray, ev)
             history.append((steps, last_eval))
             next_eval = (steps // cfg.eval_every + 1) * cfg.eval_every
+            if cfg.curriculum:
+                success = population_success(cfg, state, hparams.env, world, steps)
+                weights = learnability_weights(success)
+                world = world._replace(building_weights=spread(jnp.asarray(weights, jnp.float32), sharding,
+                                                               replicate=True))
+                if run is not None:
+                    run.log_curriculum(steps, training_names(cfg), success, weights)
             if run is not None:
                 run.log_eval(steps, last_eval, np.asarray(state.diverged), time.perf_counter() - t0)
                 run.save_best(state, history)
                 if checkpoint_every_s is None or last or time.perf_counter() - saved_at >= checkpoint_every_s:
-                    run.save(state, history)
+                    run.save(state, history, weights)
                     saved_at = time.perf_counter()
         bar.update(per_chunk * k)
         budget = {}

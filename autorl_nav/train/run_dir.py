@@ -21,6 +21,7 @@ from autorl_nav.train.evaluate import EvalStats
 
 TRAIN_COLUMNS = ("env_steps", "agent", "wall_s", "episodes", "train_success", "train_return", "critic_loss",
                  "actor_loss", "q_mean")  # DDPG's; PPO's end in its own losses (train_columns)
+CURRICULUM_COLUMNS = ("env_steps", "building", "name", "success", "weight")  # each probe of the curriculum
 EVAL_COLUMNS = ("env_steps", "agent", "wall_s", *EvalStats._fields, "failed")
 BEST_POLICY = "agent_{}_best"  # policies/<name>: an agent's actor at its best held-out evaluation
 RUN_FILES = (*TRAINING_RUN_FILES, "summary.json", "policies", "tb")  # any of them: the directory holds a run
@@ -109,7 +110,9 @@ class RunDir:
         self.root = Path(root)
         self.cfg, self.hp = cfg, hp
         self.k = int(np.shape(hp.gamma)[0])
-        self.curves = {"train.csv": train_columns(cfg), "eval.csv": EVAL_COLUMNS}
+        self.curves = {"train.csv": train_columns(cfg), "eval.csv": EVAL_COLUMNS,
+                       **({"curriculum.csv": CURRICULUM_COLUMNS} if cfg.curriculum else {})}
+        self.building_weights = None  # (B,) the curriculum's draw weights at the loaded checkpoint (load)
         self._tb = None
         self._curves: dict[str, str | None] = {}  # name -> its text cut back to the start, written by begin()
         self._start = 0  # env steps per agent the run starts from (prepare)
@@ -218,14 +221,23 @@ class RunDir:
             self.writers()[i].flush()
         self._append("eval.csv", EVAL_COLUMNS, rows)
 
+    def log_curriculum(self, steps: int, names: list[str], success: np.ndarray, weights: np.ndarray) -> None:
+        """One probe of the curriculum: each training building's success (population mean) and new draw weight."""
+        rows = [dict(env_steps=steps, building=b, name=n, success=float(p), weight=float(w))
+                for b, (n, p, w) in enumerate(zip(names, success, weights))]
+        self._append("curriculum.csv", CURRICULUM_COLUMNS, rows)
+
     # --- checkpoints ------------------------------------------------------------------------------
-    def save(self, state, history: list) -> None:
-        """Replace the latest checkpoint (the whole population state, replay memory included)."""
+    def save(self, state, history: list, building_weights: np.ndarray | None = None) -> None:
+        """Replace the latest checkpoint (the whole population state, replay memory included, and the curriculum's
+        draw weights)."""
         from autorl_nav.train.checkpoint import save_checkpoint
 
         meta = {"config": config_dict(self.cfg), "hparams": hparams_dict(self.hp),
                 "steps": int(np.asarray(state.steps)[0]),
                 "history": [[s, {f: np.asarray(getattr(e, f)).tolist() for f in EvalStats._fields}] for s, e in history]}
+        if building_weights is not None:
+            meta["building_weights"] = np.asarray(building_weights).tolist()
         save_checkpoint(self.root / "checkpoint", state, meta)
 
     def load(self, template):
@@ -237,6 +249,8 @@ class RunDir:
         if not self._made_here(meta.get("config"), meta.get("hparams")):
             raise CheckpointError(f"{path}.json: made with a different config or hparams than this run's "
                                   f"(see {self.root / 'config.json'}); start a new run directory instead")
+        if "building_weights" in meta:
+            self.building_weights = np.asarray(meta["building_weights"], np.float32)
         nan = np.full(self.k, np.nan)  # a field that a checkpoint of an earlier version lacks (reversals)
         history = [(s, EvalStats(**{f: np.asarray(e.get(f, nan)) for f in EvalStats._fields}))
                    for s, e in meta["history"]]

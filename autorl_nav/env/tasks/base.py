@@ -10,9 +10,11 @@ from autorl_nav.sim.robot import wrap_angle
 
 
 def sample_building(key: jax.Array, world: World) -> jax.Array:
-    """() int32 a building of the world's pool, uniformly (0, drawing nothing, in a world of one building)."""
-    b = n_buildings(world)
-    return jnp.int32(0) if b == 1 else jax.random.randint(jax.random.fold_in(key, 0xB1D6), (), 0, b)
+    """() int32 a building of the world's pool, in proportion to world.building_weights (0, drawing nothing, in a
+    world of one building)."""
+    if n_buildings(world) == 1:
+        return jnp.int32(0)
+    return jax.random.categorical(jax.random.fold_in(key, 0xB1D6), jnp.log(world.building_weights)).astype(jnp.int32)
 
 
 def sample_free_points(key: jax.Array, world: World, n: int, building: jax.Array) -> jax.Array:
