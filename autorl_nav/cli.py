@@ -36,7 +36,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from autorl_nav.train.loop import train
     from autorl_nav.train.ppo import make_ppo_hparams
     from autorl_nav.train.widths import one_unit_warning, parse_widths
-    from autorl_nav.search.presets import with_pedestrians
+    from autorl_nav.search.presets import scene_arguments
 
     out = Path(args.out or f"runs/{args.task}_{Path(args.map[0]).stem}_{time.strftime('%Y%m%d-%H%M%S')}")
     if args.resume and not args.out:
@@ -48,7 +48,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     given = {k: getattr(args, k) for k in ("n_envs", "n_step", "rollout_steps", "epochs", "minibatches", "batch_size",
                                            "updates_per_iter", "policy_delay") if getattr(args, k) is not None}
     cfg = make_train_config(args.task, args.preset, parse_widths(args.widths), algo=args.algo,
-                            **with_pedestrians(_pool(args)),
+                            **scene_arguments(_pool(args)),
                             total_steps=args.steps, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                             buffer_size=args.buffer_size, replay_dtype=args.replay_dtype, update_backend=args.backend,
                             bias_init=args.bias_init, learning_starts=args.learning_starts,
@@ -77,13 +77,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _pool(args: argparse.Namespace) -> dict:
     """Where a run trains: TrainConfig's buildings from --map (one or more), --procedural, --val-maps and
     --val-procedural (default: VALIDATION_FLOORPLANS floor plans when the pool holds several buildings, else held-out
-    episodes of the one), and --pedestrians (lo, hi) or None (search.presets.trial_setup's pool)."""
+    episodes of the one), --curriculum, and the env's --pedestrians (lo, hi) or None and --no-reverse
+    (search.presets.scene_arguments)."""
     several = len(args.map) > 1 or args.procedural > 0
     val_procedural = args.val_procedural
     if val_procedural is None:
         val_procedural = VALIDATION_FLOORPLANS if several and not args.val_maps else 0
     return dict(map=args.map[0], maps=tuple(args.map[1:]), procedural=args.procedural, val_maps=tuple(args.val_maps),
-                val_procedural=val_procedural, curriculum=args.curriculum, pedestrians=args.pedestrians)
+                val_procedural=val_procedural, curriculum=args.curriculum, pedestrians=args.pedestrians,
+                no_reverse=args.no_reverse)
 
 
 def _check_buildings(map_: str, pool: dict) -> None:
@@ -107,6 +109,8 @@ def _add_pool_args(parser: argparse.ArgumentParser) -> None:
                         help="validation buildings (none of the training ones): evaluations and best policies")
     parser.add_argument("--pedestrians", type=_crowd, metavar="LO:HI",
                         help="pedestrians in training: each episode draws LO..HI of them walking (N: always N)")
+    parser.add_argument("--no-reverse", action="store_true",
+                        help="an action space without reverse (v >= 0): no forward/reverse switches (twirling)")
     parser.add_argument("--curriculum", action="store_true",
                         help="draw the training buildings for learnability, p(1-p) of their current success")
     parser.add_argument("--val-procedural", type=_count, metavar="N",

@@ -101,3 +101,20 @@ def test_episodes_draw_buildings_by_their_weights():
         scn = jax.vmap(lambda k: env.sample_scenario(k, params, w))(keys)
         counts = np.bincount(np.asarray(building_at(w, scn.pose[:, :2])), minlength=3) / 800
         np.testing.assert_allclose(counts, share, atol=0.05)
+
+
+def test_the_cli_names_the_pool_the_crowd_and_the_action_space():
+    from autorl_nav.cli import _pool, build_parser
+    from autorl_nav.search.presets import scene_arguments
+
+    args = build_parser().parse_args(["train", "--map", "train_gdc3_wing", "radish_intel", "--procedural", "3",
+                                      "--pedestrians", "0:20", "--no-reverse", "--curriculum"])
+    cfg = make_train_config("p2p", **scene_arguments(_pool(args)))
+    assert (cfg.map, cfg.maps, cfg.procedural, cfg.val_procedural, cfg.curriculum) == \
+        ("train_gdc3_wing", ("radish_intel",), 3, 4, True)  # a pool validates on 4 floor plans by default
+    assert (cfg.env.n_pedestrians, cfg.env.ped_count_min, cfg.env.v_min) == (20, 0, 0.0)
+    one = make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train"]))))
+    assert (one.maps, one.procedural, one.val_procedural, one.env.n_pedestrians, one.env.v_min) == ((), 0, 0, 0, -0.2)
+    for bad in (["--pedestrians", "5:2"], ["--procedural", "-1"], ["--curriculum"]):
+        with pytest.raises((SystemExit, ValueError)):
+            make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train", *bad]))))

@@ -50,7 +50,7 @@ class SearchSettings:
     widths: NetworkWidths | None = None  # phase 1's networks and phase 2's trial 0 (None: the task's paper widths)
     ephemeral_storage: bool = False  # a storage in memory is meant: its trials are lost at the end, never resumed
     pool: dict = field(default_factory=dict)  # TrainConfig's maps, procedural, val_maps, val_procedural and the
-    #   training crowd (pedestrians: (lo, hi)) where set (presets.with_pedestrians)
+    #   env's pedestrians (lo, hi) and no_reverse where set (presets.scene_arguments)
 
     def __post_init__(self) -> None:
         """Reject values out of range, naming the field, and a backend whose package is not installed."""

@@ -115,15 +115,18 @@ def reward_overrides(task: str, values: dict) -> tuple[dict, dict]:
     return static, params
 
 
-def with_pedestrians(pool: dict) -> dict:
-    """make_train_config's arguments of a pool dict (TrainConfig fields, and 'pedestrians': (lo, hi) or None as
-    EnvConfig's n_pedestrians = hi slots of which each episode draws lo..hi walking)."""
+def scene_arguments(pool: dict) -> dict:
+    """make_train_config's arguments of a pool dict: TrainConfig fields, and the env's: 'pedestrians' (lo, hi) or
+    None (EnvConfig's n_pedestrians = hi slots, each episode drawing lo..hi walking) and 'no_reverse' (v_min = 0:
+    an action space without reverse, so without forward/reverse switches)."""
     pool = dict(pool)
+    env = dict(pool.pop("env_overrides", {}))
     crowd = pool.pop("pedestrians", None)
     if crowd:
-        pool["env_overrides"] = {**pool.get("env_overrides", {}), "n_pedestrians": int(crowd[1]),
-                                 "ped_count_min": int(crowd[0])}
-    return pool
+        env.update(n_pedestrians=int(crowd[1]), ped_count_min=int(crowd[0]))
+    if pool.pop("no_reverse", False):
+        env["v_min"] = 0.0
+    return {**pool, "env_overrides": env}
 
 
 def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths: NetworkWidths | None = None,
@@ -131,10 +134,10 @@ def trial_setup(task: str, map_: str, preset: SearchPreset, reward: dict, widths
                 ) -> tuple[TrainConfig, Hparams | PPOHparams]:
     """(TrainConfig, hparams of the preset's learner) of one trial: phase-1 values `reward`, networks `widths`
     (None: the task's paper widths), trained for `steps` (None: the preset's), over the buildings and crowds of
-    `pool` (with_pedestrians; None: map alone, no pedestrians). Only total_steps depends on
+    `pool` (scene_arguments; None: map alone, no pedestrians). Only total_steps depends on
     `steps`, so a shorter run is exactly the start of the full one."""
     static, params = reward_overrides(task, reward)
-    where = with_pedestrians({**(pool or {}), "env_overrides": static})
+    where = scene_arguments({**(pool or {}), "env_overrides": static})
     cfg = make_train_config(task, "default", widths, algo=preset.algo, map=map_, total_steps=steps or preset.steps,
                             n_envs=preset.n_envs, buffer_size=preset.buffer_size, eval_every=preset.eval_every,
                             eval_episodes=preset.eval_episodes, eval_max_steps=preset.eval_max_steps,
