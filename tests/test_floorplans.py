@@ -1,5 +1,5 @@
 """Random floor plans (sim/floorplans.py): deterministic, of the documented sizes, and with the statistics that
-docs/floorplans.md gives beside the bundled real maps'."""
+docs/buildings.md gives beside the bundled real maps'."""
 
 import numpy as np
 import pytest
@@ -35,10 +35,10 @@ def test_statistics_are_those_documented(plans):
     median = lambda key: float(np.median([s[key] for s in stats]))
     narrow = float(np.mean([s["width_hist"][0] for s in stats]))  # passages under 1 m
     under_3m = float(np.mean([sum(s["width_hist"][:3]) for s in stats]))
-    # docs/floorplans.md: the real maps' median clearance is 0.27-0.39 m, generated plans' 0.3-0.5 m; 46-73 % of
-    # the real maps' passages are under 1 m wide, 25-55 % of the plans'; the plans' free fraction is higher
-    assert 0.28 <= median("clearance_q50") <= 0.5
-    assert 0.25 <= narrow <= 0.6
+    # docs/buildings.md: a median clearance of 0.40-0.55 m (the real maps' 0.27-0.39 m), 20-37 % of the passages
+    # under 1 m (the real maps' 46-73 %), nearly all under 3 m, and a higher free fraction than the real maps'
+    assert 0.35 <= median("clearance_q50") <= 0.55
+    assert 0.15 <= narrow <= 0.45
     assert under_3m >= 0.9
     assert 0.55 <= median("free_fraction") <= 0.95
     real = floorplan_stats(load_map("train_gdc3_wing"))

@@ -38,11 +38,11 @@ def random_floorplan(seed: int, size_m: tuple[float, float] = SIZE_M, resolution
     cell = lambda m: max(1, int(round(m / resolution)))
     if rng.random() < 0.5:
         _open_hall(occ, rng, cell)
-    _clutter(occ, rng, cell, per_m2=rng.uniform(0.05, 0.4) * resolution**2)
+    _clutter(occ, rng, cell, per_m2=rng.uniform(0.0, 0.2) * resolution**2)
     _outline(occ, rng, n=int(rng.integers(0, 4)))
     _ragged_walls(occ, rng, p=rng.uniform(0.0, 0.4))
     _unknown_patches(occ, rng, cell, n=int(rng.integers(0, 6)))
-    _speckle(occ, rng, density=rng.uniform(0.0, 0.002))
+    _speckle(occ, rng, density=rng.uniform(0.0, 0.0005))
     return OccupancyMap(occupied=occ, resolution=resolution, origin=(0.0, 0.0, 0.0), name=f"floorplan_seed{seed}")
 
 
