@@ -100,7 +100,8 @@ def _check_buildings(map_: str, pool: dict) -> None:
 
 
 def _add_pool_args(parser: argparse.ArgumentParser) -> None:
-    """--map, --procedural, --val-maps, --val-procedural (train and search)."""
+    """Where train and search run: --map, --procedural, --val-maps, --val-procedural, --curriculum, --pedestrians
+    and --no-reverse (_pool)."""
     parser.add_argument("--map", "--maps", dest="map", nargs="+", default=[TRAINING_MAP], metavar="MAP",
                         help="training buildings: bundled map names or ROS map YAML paths; each episode draws one")
     parser.add_argument("--procedural", type=_count, default=0, metavar="N",
