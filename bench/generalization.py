@@ -64,7 +64,7 @@ def lines(aggregates: Path, entrants, buildings: list[str], episodes: int, wall_
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policies", nargs="+", required=True, help="bundled names, saved policy files, autorl:DIR")
+    ap.add_argument("--policies", nargs="+", help="bundled names, saved policy files, autorl:DIR")
     ap.add_argument("--episodes", type=int, default=100, help="episodes per cell")
     ap.add_argument("--tag", default="", help="suffix of the evaluation directory")
     ap.add_argument("--out", default="bench/out/generalization.jsonl", help="JSON lines file to append to")
@@ -74,6 +74,9 @@ def main() -> None:
         import tempfile
 
         args.episodes, args.out = 2, str(Path(tempfile.mkdtemp()) / "generalization.jsonl")
+        args.policies = args.policies or ["ddpg-hand"]
+    if not args.policies:
+        ap.error("--policies is required")
     buildings = [m for m in bundled_map_names() if m != TRAINING_MAP]
     entrants = [resolve(s) for s in args.policies]
     cells = [Cell(b, t, "pedestrians", n, DEFAULT_BUCKET[t]) for t in dict.fromkeys(e.cfg.task for e in entrants)
