@@ -97,8 +97,8 @@ def pool_world(worlds: list[World], names: list[str] | None = None) -> World:
         raise PoolError(f"the pool's atlas of {h} x {wd} cells is too large for one World (at most 32767 cells a side "
                         f"and 2**31 skip-field entries); use fewer or smaller buildings")
     sector = np.full((k, h, wd), 255, np.uint8)
-    gy, gx = np.mgrid[0:h, 0:wd]
-    nearest = np.stack([gy, gx], -1).astype(np.int16)  # cells outside every building: obstacles, nearest themselves
+    nearest = np.moveaxis(np.indices((h, wd), dtype=np.int16), 0, -1).copy()  # outside every building: obstacles,
+    #   each its own nearest
     region = np.zeros((h, wd), bool)
     building = np.zeros((h, wd), np.uint8)
     res = float(first.resolution)
@@ -111,7 +111,7 @@ def pool_world(worlds: list[World], names: list[str] | None = None) -> World:
         building[r0:r0 + hh, c0:c0 + ww] = b
         cells = np.asarray(w.free_cells)[: int(w.n_free[0])]
         free.append((cells // ww + r0) * wd + cells % ww + c0)
-        shift = np.array([c0 * res, r0 * res], np.float32)  # the building's offset in the atlas [m]
+        shift = _shift(Placement(r0, c0), res)
         n = int(w.n_paths[0])
         paths.append(np.asarray(w.paths)[:n] + shift)
         path_len.append(np.asarray(w.path_lengths)[:n])
@@ -136,8 +136,12 @@ def offset_m(worlds: list[World], b: int) -> np.ndarray:
     building alone."""
     if len(worlds) == 1:
         return np.zeros(2, np.float32)
-    r0, c0 = pack([tuple(w.region.shape) for w in worlds])[0][b]
-    return np.array([c0, r0], np.float32) * float(worlds[0].resolution)
+    return _shift(pack([tuple(w.region.shape) for w in worlds])[0][b], float(worlds[0].resolution))
+
+
+def _shift(place: Placement, resolution: float) -> np.ndarray:
+    """(2,) float32 the (x, y) offset [m] of a building placed at `place` in the atlas."""
+    return np.array([place.col, place.row], np.float32) * np.float32(resolution)
 
 
 def available_bytes() -> int | None:
