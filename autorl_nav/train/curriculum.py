@@ -15,6 +15,7 @@ from autorl_nav.env.env import NavEnv
 from autorl_nav.eval.episodes import outcomes, rollout_batch
 from autorl_nav.policies.networks import actor_policy
 from autorl_nav.sim.grid import World, n_buildings
+from autorl_nav.train import learners
 
 PROBE_SEED = 3_000_017  # root of the probes' episodes (folded with the step); evaluation and training never use it
 FLOOR = 0.1  # no building's weight falls below this share of the largest: none is forgotten
@@ -58,8 +59,6 @@ def probe_key(steps: int) -> jax.Array:
 def population_success(cfg, state, env_params: EnvParams, world: World, steps: int) -> np.ndarray:
     """(B,) success per training building, averaged over the population's agents (state, env_params (K, ...)),
     each probed on cfg.curriculum_episodes episodes per building."""
-    from autorl_nav.train import learners
-
     key = probe_key(steps)
     rates = []
     for i in range(int(np.shape(env_params.max_steps)[0])):
