@@ -118,3 +118,21 @@ def test_the_cli_names_the_pool_the_crowd_and_the_action_space():
     for bad in (["--pedestrians", "5:2"], ["--procedural", "-1"], ["--curriculum"]):
         with pytest.raises((SystemExit, ValueError)):
             make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train", *bad]))))
+
+
+def test_a_search_trains_its_trials_over_its_pool_and_stores_it(tmp_path):
+    from autorl_nav.search.autorl import Search, SearchSettings
+    from autorl_nav.search.presets import get_preset
+    from autorl_nav.search.spaces import seeded_point
+
+    pool = {"procedural": 1, "val_procedural": 1, "pedestrians": (0, 5), "no_reverse": True}
+    search = Search(SearchSettings(task="p2p", map="train_gdc3_wing", preset=get_preset("quick", "ppo"),
+                                   out_dir=str(tmp_path), pool=pool), progress=False)
+    cfg, _ = search.setup(1, seeded_point(search.spaces[1]), None)
+    assert (cfg.procedural, cfg.val_procedural, cfg.env.n_pedestrians, cfg.env.ped_count_min, cfg.env.v_min) == \
+        (1, 1, 5, 0, 0.0)
+    assert search.identity(1, None)["pool"] == {"procedural": 1, "val_procedural": 1, "pedestrians": [0, 5],
+                                                 "no_reverse": True}
+    alone = Search(SearchSettings(task="p2p", map="train_gdc3_wing", preset=get_preset("quick", "ppo"),
+                                  out_dir=str(tmp_path / "alone")), progress=False)
+    assert "pool" not in alone.identity(1, None)  # a study of one building reads as before pools came
