@@ -35,9 +35,9 @@ class NpWorld(NamedTuple):
 
 
 def np_world(world: World) -> NpWorld:
-    """The same (single, unstacked) world's arrays, via np.asarray (no copy of the JAX buffers on CPU)."""
+    """The same (one-building) world's arrays, via np.asarray (no copy of the JAX buffers on CPU)."""
     sectors = np.asarray(world.sector_dist)
-    free = np.asarray(world.free_cells)[: int(world.n_free)]
+    free = np.asarray(world.free_cells)[: int(world.n_free[0])]
     region = np.zeros(sectors.shape[1] * sectors.shape[2], bool)
     region[free] = True
     return NpWorld(sectors.reshape(-1), sectors.shape, np.asarray(world.nearest), free, region,

@@ -91,7 +91,7 @@ def bench_jax(env: NavEnv, params, world) -> dict:
 
 def lidar_poses(world, n: int, rng: np.random.Generator) -> np.ndarray:
     """(n, 3) poses [m, m, rad]: uniform inside random start-region cells, uniform heading."""
-    free, w = np.asarray(world.free_cells)[: int(world.n_free)], world.sector_dist.shape[2]
+    free, w = np.asarray(world.free_cells)[: int(world.n_free[0])], world.sector_dist.shape[2]
     idx = free[rng.integers(0, free.size, n)]
     xy = np.asarray(world.origin) + (np.stack([idx % w, idx // w], -1) + rng.random((n, 2))) * float(world.resolution)
     return np.concatenate([xy, rng.uniform(-np.pi, np.pi, (n, 1))], -1).astype(np.float32)
