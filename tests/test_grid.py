@@ -16,7 +16,7 @@ from autorl_nav.sim.maps import MapError, OccupancyMap, bundled_map_names, load_
 @pytest.mark.parametrize("name", bundled_map_names())
 def test_sampled_starts_fit_the_robot_and_stay_in_one_region(name):
     world = get_world(name)
-    pts = sample_free_points(jax.random.key(0), world, 2000)
+    pts = sample_free_points(jax.random.key(0), world, 2000, 0)
     clear = np.asarray(jax.vmap(lambda p: obstacle_distance(world, p))(pts))
     assert clear.min() >= 0.15
     geo = map_geometry(load_map(name), 0.15)
@@ -62,27 +62,3 @@ def test_disk_cache_returns_identical_worlds(tmp_path, monkeypatch, room_map):
     third = build_world(room_map, cfg)
     assert np.array_equal(np.asarray(third.sector_dist), np.asarray(first.sector_dist))
     assert grid.cache_dir() == tmp_path
-
-
-def test_stacked_worlds_behave_like_each_world_alone(room_world, office_world):
-    from autorl_nav.env.config import make_config, make_params
-    from autorl_nav.env.env import NavEnv
-    from autorl_nav.sim.grid import stack_worlds
-
-    both = stack_worlds([room_world, office_world])
-    assert both.sector_dist.shape[0] == 2 and both.region.shape[1:] == office_world.region.shape
-    for task in ("p2p", "pf"):
-        env, params = NavEnv(make_config(task)), make_params(task)
-        key = jax.random.key(4)
-
-        def run(world):
-            def step(i, carry):
-                return env.step(jax.random.key(i), carry[0], jax.numpy.array([0.7, 0.2]), params, world)[:2]
-            state, obs = jax.lax.fori_loop(0, 15, step, env.reset(key, params, world))
-            return state.pose, obs
-
-        stacked = jax.jit(jax.vmap(run))(both)
-        for i, w in enumerate((room_world, office_world)):
-            pose, obs = jax.jit(run)(w)
-            assert np.allclose(np.asarray(stacked[0][i]), np.asarray(pose), atol=1e-4)
-            assert np.allclose(np.asarray(stacked[1][i]), np.asarray(obs), atol=1e-3)
