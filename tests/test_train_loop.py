@@ -83,9 +83,9 @@ def test_best_policy_is_the_actor_of_the_best_evaluation(tmp_path, room_world, m
 def test_checkpoints_can_be_spaced_out_in_time_and_the_last_one_is_always_written(tmp_path, room_world, monkeypatch):
     saved, real_save = [], loop.RunDir.save
 
-    def counting(self, state, history):
+    def counting(self, state, history, building_weights=None):
         saved.append(int(np.asarray(state.steps)[0]))
-        return real_save(self, state, history)
+        return real_save(self, state, history, building_weights)
 
     monkeypatch.setattr(loop.RunDir, "save", counting)
     _run(tmp_path / "every", room_world)
