@@ -269,7 +269,8 @@ class Search:
             {"phase": 2, "number": w2["number"], "params": w2["params"], "reward": w1["params"]}, indent=1))
         write_outputs(self.storage, self.s.study, self.out, self.s.phase2_objective)
         studies = list(phase_studies(self.storage, self.s.study).values())
-        summary = {"task": self.s.task, "map": self.s.map, **({"pool": self.s.pool} if self.s.pool else {}), "preset": self.s.preset.name, "algo": self.s.preset.algo,
+        summary = {"task": self.s.task, "map": self.s.map, **({"pool": self.s.pool} if self.s.pool else {}),
+                   "preset": self.s.preset.name, "algo": self.s.preset.algo,
                    "env_steps_trained": sum(steps_trained(st, self.s.preset.rung_steps) for st in studies),
                    "env_steps_without_halving": (self.s.preset.phase1_trials + self.s.preset.phase2_trials)
                    * self.s.preset.steps,

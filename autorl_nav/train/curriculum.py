@@ -41,7 +41,7 @@ def probe(env_cfg, episodes: int, actor, scale, params: EnvParams, max_steps: in
     policy = actor_policy(actor, scale, *(jnp.asarray(x) for x in env_cfg.action_bounds), "actor")
     rules = eval_params(params, max_steps)
     k_scn, k_run = jax.random.split(key)
-    only = jnp.eye(b, dtype=jnp.float32) + 1e-30  # row i: every draw in building i
+    only = jnp.eye(b, dtype=jnp.float32)  # row i: every draw in building i (log 0 = -inf: never drawn)
     draw = lambda w, k: env.sample_scenario(k, rules, world._replace(building_weights=w))
     keys = jax.random.split(k_scn, (b, episodes))
     scns = jax.vmap(lambda w, ks: jax.vmap(lambda k: draw(w, k))(ks))(only, keys)

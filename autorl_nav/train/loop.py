@@ -90,6 +90,11 @@ def worlds(cfg: TrainConfig, copies: int = 1):
     return run_worlds(cfg, copies)
 
 
+def _drawing(world, weights, sharding):
+    """The world with the curriculum's (B,) building draw weights, copied to each device of sharding."""
+    return world._replace(building_weights=spread(jnp.asarray(weights, jnp.float32), sharding, replicate=True))
+
+
 def agent_sharding(cfg: TrainConfig, k: int):
     """How train() splits a population of k over the devices (devices.population_sharding); None for the torch
     backend, whose updates run outside JAX."""
@@ -151,7 +156,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
         state = placed_like(loaded, state)
         weights = run.building_weights
         if weights is not None:
-            world = world._replace(building_weights=spread(jnp.asarray(weights), sharding, replicate=True))
+            world = _drawing(world, weights, sharding)
     if run is not None:
         run.begin()
     advise_huge_pages(learners.replay_memory(state))  # for the whole run: chunks donate the state, buffers stay put
@@ -179,8 +184,7 @@ def train(cfg: TrainConfig, hparams: Hparams, key: jax.Array, *, out_dir: str | 
             if cfg.curriculum:
                 success = population_success(cfg, state, hparams.env, world, steps)
                 weights = learnability_weights(success)
-                world = world._replace(building_weights=spread(jnp.asarray(weights, jnp.float32), sharding,
-                                                               replicate=True))
+                world = _drawing(world, weights, sharding)
                 if run is not None:
                     run.log_curriculum(steps, training_names(cfg), success, weights)
             if run is not None:
