@@ -55,6 +55,8 @@ def test_pool_and_validation_worlds(task):
     assert train.n_free.shape == (3,) and val.n_free.shape == (2,)
     one, again = buildings.run_worlds(make_train_config(task))
     assert one.n_free.shape == (1,) and (again is one) == (task == "p2p")  # PF: evaluation paths of their own
+    scattered, _ = buildings.run_worlds(make_train_config(task, scatter=1, val_procedural=1))
+    assert scattered.n_free.shape == (2,) and 0 < int(scattered.n_free[1]) < int(scattered.n_free[0])  # fewer starts
 
 
 def test_a_pool_run_records_its_buildings_and_its_twirling(tmp_path):
@@ -108,14 +110,17 @@ def test_the_cli_names_the_pool_the_crowd_and_the_action_space():
     from autorl_nav.search.presets import scene_arguments
 
     args = build_parser().parse_args(["train", "--map", "train_gdc3_wing", "radish_intel", "--procedural", "3",
-                                      "--pedestrians", "0:20", "--no-reverse", "--curriculum"])
+                                      "--scatter", "2", "--pedestrians", "0:20", "--no-reverse", "--curriculum"])
     cfg = make_train_config("p2p", **scene_arguments(_pool(args)))
-    assert (cfg.map, cfg.maps, cfg.procedural, cfg.val_procedural, cfg.curriculum) == \
-        ("train_gdc3_wing", ("radish_intel",), 3, 4, True)  # a pool validates on 4 floor plans by default
+    assert (cfg.map, cfg.maps, cfg.scatter, cfg.procedural, cfg.val_procedural, cfg.curriculum) == \
+        ("train_gdc3_wing", ("radish_intel",), 2, 3, 4, True)  # a pool validates on 4 floor plans by default
+    assert buildings.training_names(cfg) == ["train_gdc3_wing", "radish_intel", "scatter:0:train_gdc3_wing",
+                                             "scatter:1:train_gdc3_wing", "scatter:0:radish_intel",
+                                             "scatter:1:radish_intel", "floorplan:0", "floorplan:1", "floorplan:2"]
     assert (cfg.env.n_pedestrians, cfg.env.ped_count_min, cfg.env.v_min) == (20, 0, 0.0)
     one = make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train"]))))
     assert (one.maps, one.procedural, one.val_procedural, one.env.n_pedestrians, one.env.v_min) == ((), 0, 0, 0, -0.2)
-    for bad in (["--pedestrians", "5:2"], ["--procedural", "-1"], ["--curriculum"]):
+    for bad in (["--pedestrians", "5:2"], ["--procedural", "-1"], ["--scatter", "-1"], ["--curriculum"]):
         with pytest.raises((SystemExit, ValueError)):
             make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train", *bad]))))
 

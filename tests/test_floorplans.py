@@ -3,8 +3,10 @@ docs/buildings.md gives beside the bundled real maps'."""
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
-from autorl_nav.sim.floorplans import random_floorplan
+from autorl_nav.sim.floorplans import (SCATTER_CLEARANCE_M, SCATTER_PER_100M2, SCATTER_SIDE_M, random_floorplan,
+                                       scattered)
 from autorl_nav.sim.grid import map_geometry
 from autorl_nav.sim.map_stats import floorplan_stats
 from autorl_nav.sim.maps import load_map
@@ -54,3 +56,21 @@ def test_every_plan_has_room_to_drive(plans):
 def test_bad_sizes_are_refused():
     with pytest.raises(ValueError, match="size_m"):
         random_floorplan(0, size_m=(30.0, 20.0))
+
+
+def test_a_scattered_copy_adds_small_obstacles_in_the_open_only():
+    real = load_map("train_gdc3_wing")
+    copies = [scattered(real, s) for s in range(4)]
+    assert np.array_equal(scattered(real, 2).occupied, copies[2].occupied)
+    res = real.resolution
+    clearance = ndimage.distance_transform_edt(~real.occupied) * res
+    open_m2 = (clearance >= SCATTER_CLEARANCE_M).sum() * res * res
+    for c in copies:
+        added = c.occupied & ~real.occupied
+        assert not (real.occupied & ~c.occupied).any()  # nothing of the map is removed
+        pieces, n = ndimage.label(added, structure=np.ones((3, 3)))
+        assert n >= 1 and np.bincount(pieces.ravel())[1:].max() * res * res <= 4 * SCATTER_SIDE_M[1] ** 2
+        # each piece starts in the open: its cells stand at most one piece's side nearer to the walls
+        assert clearance[added].min() >= SCATTER_CLEARANCE_M - 2 * SCATTER_SIDE_M[1]
+        assert n <= 2 * SCATTER_PER_100M2[1] * open_m2 / 100
+    assert len({c.occupied.tobytes() for c in copies}) == 4

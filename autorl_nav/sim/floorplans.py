@@ -21,6 +21,9 @@ CORRIDOR_M = (1.2, 3.0)  # corridor width [m]
 DOOR_M = (0.8, 1.2)  # door width [m]
 TRAIN_SEEDS = 0  # training pools use seeds from here (train/buildings.py)
 VALIDATION_SEEDS = 1_000_000  # validation buildings from here: a range no training pool reaches
+SCATTER_PER_100M2 = (5.0, 50.0)  # small obstacles per 100 m^2 of open space in a scattered copy, log-uniform
+SCATTER_SIDE_M = (0.05, 0.2)  # their side [m]: speckle kept in a map, chair and table legs, bins
+SCATTER_CLEARANCE_M = 0.4  # they stand where the nearest obstacle is at least this far [m]: in the open
 
 
 def random_floorplan(seed: int, size_m: tuple[float, float] = SIZE_M, resolution: float = 0.05) -> OccupancyMap:
@@ -44,6 +47,22 @@ def random_floorplan(seed: int, size_m: tuple[float, float] = SIZE_M, resolution
     _unknown_patches(occ, rng, cell, n=int(rng.integers(0, 6)))
     _speckle(occ, rng, density=rng.uniform(0.0, 0.0005))
     return OccupancyMap(occupied=occ, resolution=resolution, origin=(0.0, 0.0, 0.0), name=f"floorplan_seed{seed}")
+
+
+def scattered(m: OccupancyMap, seed: int, per_100m2: tuple[float, float] = SCATTER_PER_100M2) -> OccupancyMap:
+    """A copy of map m with small square obstacles (SCATTER_SIDE_M) scattered over its open space, drawn from the
+    seed: the isolated speckle and furniture legs that real SLAM maps have in their rooms (docs/buildings.md)."""
+    rng = np.random.default_rng([seed, 0x5CA7])
+    occ = np.array(m.occupied)
+    res = m.resolution
+    open_cells = np.flatnonzero(ndimage.distance_transform_edt(~occ).ravel() * res >= SCATTER_CLEARANCE_M)
+    density = math.exp(rng.uniform(math.log(per_100m2[0]), math.log(per_100m2[1]))) / 100.0  # per m^2
+    n = min(rng.poisson(density * len(open_cells) * res * res), len(open_cells))
+    for idx in rng.choice(open_cells, size=n, replace=False):
+        y, x = divmod(int(idx), occ.shape[1])
+        side = max(1, int(round(rng.uniform(*SCATTER_SIDE_M) / res)))
+        occ[y:y + side, x:x + side] = True
+    return OccupancyMap(occupied=occ, resolution=res, origin=m.origin, name=f"{m.name}+scattered{seed}")
 
 
 def _open_hall(occ: np.ndarray, rng: np.random.Generator, cell) -> None:

@@ -9,9 +9,9 @@ from importlib import resources
 from pathlib import Path
 
 from autorl_nav.env.world_cache import get_world
-from autorl_nav.sim.floorplans import TRAIN_SEEDS, VALIDATION_SEEDS, random_floorplan
+from autorl_nav.sim.floorplans import TRAIN_SEEDS, VALIDATION_SEEDS, random_floorplan, scattered
 from autorl_nav.sim.grid import World, WorldConfig, build_world
-from autorl_nav.sim.maps import bundled_map_names
+from autorl_nav.sim.maps import bundled_map_names, load_map
 from autorl_nav.sim.pool import PoolError, available_bytes, pool_bytes, pool_world, world_bytes
 
 EVAL_PATH_SEED = 1_000_003  # PF evaluation paths come from a pool that training never samples
@@ -19,8 +19,11 @@ MEMORY_SHARE = 0.5  # a pool may take at most this share of the memory available
 
 
 def training_names(cfg) -> list[str]:
-    """The training pool: cfg.map, cfg.maps, then cfg.procedural random floor plans (seeds from TRAIN_SEEDS)."""
-    return [cfg.map, *cfg.maps, *(f"floorplan:{TRAIN_SEEDS + i}" for i in range(cfg.procedural))]
+    """The training pool: cfg.map, cfg.maps, cfg.scatter scattered copies of each of them ('scatter:SEED:MAP',
+    seeds from TRAIN_SEEDS), then cfg.procedural random floor plans."""
+    maps = [cfg.map, *cfg.maps]
+    copies = [f"scatter:{TRAIN_SEEDS + i}:{m}" for m in maps for i in range(cfg.scatter)]
+    return [*maps, *copies, *(f"floorplan:{TRAIN_SEEDS + i}" for i in range(cfg.procedural))]
 
 
 def validation_names(cfg) -> list[str]:
@@ -52,9 +55,13 @@ def check_apart(train: list[str], val: list[str]) -> None:
 
 @functools.lru_cache(maxsize=64)
 def building(name: str, cfg: WorldConfig) -> World:
-    """The World of a bundled map name, a ROS map YAML path, or 'floorplan:SEED'."""
+    """The World of a bundled map name, a ROS map YAML path, 'floorplan:SEED' or 'scatter:SEED:MAP' (the map with
+    small obstacles scattered in its open space, sim/floorplans.scattered)."""
     if name.startswith("floorplan:"):
         return build_world(random_floorplan(int(name.split(":", 1)[1])), cfg)
+    if name.startswith("scatter:"):
+        _, seed, map_ = name.split(":", 2)
+        return build_world(scattered(load_map(map_), int(seed)), cfg)
     return get_world(name, cfg)
 
 

@@ -19,7 +19,7 @@ PPO_FIELDS = ("algo", "rollout_steps", "epochs", "minibatches", "value_clip")  #
 # DDPG's options beyond the paper (TD3, Fujimoto et al. 2018; LayerNorm in the critic, as in FastTD3 and CrossQ): a
 # run's files name them only where they differ from these, the paper's DDPG (files read as before they came)
 DDPG_OPTIONS = dict(twin_critics=False, policy_delay=1, critic_layernorm=False)
-POOL_DEFAULTS = dict(maps=(), procedural=0, val_maps=(), val_procedural=0, curriculum=False,
+POOL_DEFAULTS = dict(maps=(), scatter=0, procedural=0, val_maps=(), val_procedural=0, curriculum=False,
                      curriculum_episodes=16)  # one building, drawn always: a run's files name them where set
 # parallel-environment DDPG (bench/time_to_success.py's ddpg-parallel; with Hparams target_noise 0.2): 64 environments
 # per agent, 4 updates of 512 per step of all of them (update-to-data 1/16), TD3 and LayerNorm; chosen from two
@@ -39,6 +39,7 @@ class TrainConfig:
     algo: str = "ddpg"  # the learner: "ddpg" (the paper's) or "ppo"; the fields below say which reads them
     map: str = "train_gdc3_wing"  # bundled map name or ROS map YAML path
     maps: tuple[str, ...] = ()  # further training buildings: each episode draws one of map, these and the floor plans
+    scatter: int = 0  # copies of map and each of maps with small obstacles scattered in the open (train/buildings.py)
     procedural: int = 0  # random floor plans in the training pool (sim/floorplans.py, seeds from TRAIN_SEEDS)
     val_maps: tuple[str, ...] = ()  # validation buildings (none of the pool's): evaluations, best policies
     val_procedural: int = 0  # random validation floor plans (seeds from VALIDATION_SEEDS); with no val_maps either,
@@ -92,10 +93,11 @@ class TrainConfig:
             "algo": self.algo in ALGOS and (self.algo == "ddpg" or self.update_backend == "jax"),
             "policy_delay": self.policy_delay >= 1,
             "procedural": isinstance(self.procedural, int) and 0 <= self.procedural < 255,
+            "scatter": isinstance(self.scatter, int) and 0 <= self.scatter < 255,
             "val_procedural": isinstance(self.val_procedural, int) and 0 <= self.val_procedural < 255,
             "maps": isinstance(self.maps, tuple) and all(isinstance(m, str) and m for m in self.maps),
             "val_maps": isinstance(self.val_maps, tuple) and all(isinstance(m, str) and m for m in self.val_maps),
-            "curriculum": not self.curriculum or len(self.maps) + self.procedural > 0,  # a pool to draw from
+            "curriculum": not self.curriculum or len(self.maps) + self.scatter + self.procedural > 0,  # a pool to draw from
             "curriculum_episodes": self.curriculum_episodes >= 1,
             "rollout_steps": self.rollout_steps >= 1,
             "epochs": self.epochs >= 1,
