@@ -1,6 +1,7 @@
 """The paper's baselines through the common policy interface: goal reaching, obstacle avoidance, DWA's window,
 PRM-RL's observation, BC's fit, and the registry."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -65,7 +66,7 @@ def test_p2p_baselines_reach_the_goal_from_8_m_and_stop_there(name):
     assert np.abs(np.asarray(traj.actions)[-30:, 0]).max() < 0.05  # standing, not circling
 
 
-@pytest.mark.parametrize("name", ["bc", "ddpg-hand", "prm-rl", "ddpg-hand-pf"])
+@pytest.mark.parametrize("name", ["bc", "ddpg-hand", "prm-rl", "ddpg-hand-pf", "p2p", "pf"])
 def test_learned_baselines_reach_the_goal_from_8_m_where_their_episode_ends(name):
     """A learned policy never saw a state past its goal (training episodes end there), so its 'stop there' is the
     episode's end: it ends within the task's goal radius (P2P 0.25 m, PF the last waypoint's 0.5 m) without a
@@ -73,6 +74,7 @@ def test_learned_baselines_reach_the_goal_from_8_m_where_their_episode_ends(name
     waypoint in order, is asked of none here: prm-rl's P2P driver swings up to 1.8 m off the line; see
     docs/baselines.md.)"""
     cfg, policy = make_policy(name)
+    cfg = dataclasses.replace(cfg, n_pedestrians=0)  # the room alone (p2p and pf trained among pedestrians)
     env, world = NavEnv(cfg), _room(False)
     for params, need in ((make_params(cfg.task, **QUIET), 8), (make_params(cfg.task), 6)):
         strict = eval_params(params)

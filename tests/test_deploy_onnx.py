@@ -14,7 +14,7 @@ from autorl_nav.policies.registry import saved_file
 from autorl_nav.policies.saved import load_policy
 
 
-@pytest.mark.parametrize("name", ["ddpg-hand", "ddpg-hand-pf", "bc"])
+@pytest.mark.parametrize("name", ["ddpg-hand", "ddpg-hand-pf", "bc", "p2p", "pf"])
 def test_the_onnx_actor_equals_the_numpy_actor(name, tmp_path):
     path = export_onnx(saved_file(name), tmp_path / f"{name}.onnx")
     actor = load_policy(saved_file(name))

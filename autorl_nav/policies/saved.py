@@ -17,7 +17,8 @@ from autorl_nav.policies.saved_checks import actor_problem, meta_problem
 FORMAT = "autorl-nav-policy"
 VERSION = 1
 BUNDLED = Path(__file__).parent / "bundled"  # trained policies shipped with the package (docs/baselines.md)
-BUNDLED_FILES = {"bc": "bc_p2p", "ddpg-hand": "ddpg_hand_p2p", "ddpg-hand-pf": "ddpg_hand_pf"}  # name -> file stem
+BUNDLED_FILES = {"bc": "bc_p2p", "ddpg-hand": "ddpg_hand_p2p", "ddpg-hand-pf": "ddpg_hand_pf",
+                 "p2p": "pretrained_p2p", "pf": "pretrained_pf"}  # name -> file stem
 
 
 class PolicyFileError(ValueError):
