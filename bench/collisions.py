@@ -39,7 +39,8 @@ OUT = Path(__file__).resolve().parent / "out"
 
 
 class Pieces:
-    """A map's obstacle pieces: labels (H, W), sizes [cells], and the nearest obstacle cell of every cell."""
+    """A map's obstacle pieces: labels (H, W), sizes [cells], and the nearest obstacle cell of every cell; points in
+    map-local coordinates (the grid's lower-left corner at (0, 0), as the simulator's poses are)."""
 
     def __init__(self, m: OccupancyMap):
         self.m = m
@@ -49,27 +50,22 @@ class Pieces:
 
     def cell(self, xy) -> tuple[int, int]:
         """(iy, ix) of a point [m], clipped into the map."""
-        ox, oy = self.m.origin[:2]
         h, w = self.m.shape
-        return (min(max(int((xy[1] - oy) / self.m.resolution), 0), h - 1),
-                min(max(int((xy[0] - ox) / self.m.resolution), 0), w - 1))
+        return (min(max(int(xy[1] / self.m.resolution), 0), h - 1), min(max(int(xy[0] / self.m.resolution), 0), w - 1))
 
     def nearest_piece(self, xy) -> tuple[int, np.ndarray]:
         """(label, centre [m]) of the obstacle cell nearest to point xy."""
         iy, ix = self.cell(xy)
         ny, nx = self.nearest[0][iy, ix], self.nearest[1][iy, ix]
-        ox, oy = self.m.origin[:2]
-        return int(self.labels[ny, nx]), np.array([ox + (nx + 0.5) * self.m.resolution,
-                                                   oy + (ny + 0.5) * self.m.resolution])
+        return int(self.labels[ny, nx]), (np.array([nx, ny]) + 0.5) * self.m.resolution
 
     def first_hits(self, pose, n_beams: int, fov: float, max_range: float) -> set[int]:
         """Labels of the pieces the lidar's beams hit first from pose (x, y, theta), by a fine ray march."""
         x, y, th = pose
         angles = th + beam_angles(n_beams, fov)
         r = np.arange(0.0, max_range, self.m.resolution / 4)
-        ox, oy = self.m.origin[:2]
-        jx = ((x + np.cos(angles)[:, None] * r - ox) / self.m.resolution).astype(int)
-        jy = ((y + np.sin(angles)[:, None] * r - oy) / self.m.resolution).astype(int)
+        jx = ((x + np.cos(angles)[:, None] * r) / self.m.resolution).astype(int)
+        jy = ((y + np.sin(angles)[:, None] * r) / self.m.resolution).astype(int)
         inside = (jx >= 0) & (jy >= 0) & (jx < self.m.shape[1]) & (jy < self.m.shape[0])
         hit = np.zeros_like(inside)
         hit[inside] = self.m.occupied[jy[inside], jx[inside]]
@@ -120,9 +116,8 @@ def figure(panels: list[tuple[str, Pieces, np.ndarray, int]], path: Path) -> Non
     for r, b in enumerate(rows):
         for ax, (_, pieces, poses, t) in zip(axes[r], [p for p in panels if p[0] == b]):
             m = pieces.m
-            ox, oy = m.origin[:2]
             ax.imshow(m.occupied, origin="lower", cmap="Greys", interpolation="nearest",
-                      extent=(ox, ox + m.width_m, oy, oy + m.height_m))
+                      extent=(0.0, m.width_m, 0.0, m.height_m))
             ax.plot(poses[: t + 2, 0], poses[: t + 2, 1], color="tab:blue", lw=1)
             ax.add_patch(plt.Circle(poses[t, :2], 0.15, fill=False, color="tab:red"))
             ax.set_xlim(poses[t, 0] - 2, poses[t, 0] + 2)
