@@ -77,9 +77,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _pool(args: argparse.Namespace) -> dict:
     """Where a run trains: TrainConfig's buildings from --map (one or more), --scatter, --procedural, --val-maps and
     --val-procedural (default: VALIDATION_FLOORPLANS floor plans when the pool holds several buildings, else held-out
-    episodes of the one), --curriculum, and the env's --pedestrians (lo, hi) or None and --no-reverse
+    episodes of the one and its scattered copies), --curriculum, and the env's --pedestrians (lo, hi) or None and --no-reverse
     (search.presets.scene_arguments)."""
-    several = len(args.map) > 1 or args.procedural > 0 or args.scatter > 0
+    several = len(args.map) > 1 or args.procedural > 0  # scattered copies of one map are that building still
     val_procedural = args.val_procedural
     if val_procedural is None:
         val_procedural = VALIDATION_FLOORPLANS if several and not args.val_maps else 0
@@ -118,8 +118,8 @@ def _add_pool_args(parser: argparse.ArgumentParser) -> None:
                         help="draw the training buildings for learnability, p(1-p) of their current success")
     parser.add_argument("--val-procedural", type=_count, metavar="N",
                         help=f"validate on N random floor plans of a seed range training never uses (default: "
-                             f"{VALIDATION_FLOORPLANS} when training on several buildings without --val-maps, else "
-                             f"0: held-out episodes in the training building)")
+                             f"{VALIDATION_FLOORPLANS} when training on several maps or floor plans without "
+                             f"--val-maps, else 0: held-out episodes in the training building)")
 
 
 def _crowd(text: str) -> tuple[int, int]:

@@ -118,6 +118,8 @@ def test_the_cli_names_the_pool_the_crowd_and_the_action_space():
                                              "scatter:1:train_gdc3_wing", "scatter:0:radish_intel",
                                              "scatter:1:radish_intel", "floorplan:0", "floorplan:1", "floorplan:2"]
     assert (cfg.env.n_pedestrians, cfg.env.ped_count_min, cfg.env.v_min) == (20, 0, 0.0)
+    copies = make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train", "--scatter", "2"]))))
+    assert (copies.scatter, copies.val_procedural) == (2, 0)  # copies of one building: validated on its own episodes
     one = make_train_config("p2p", **scene_arguments(_pool(build_parser().parse_args(["train"]))))
     assert (one.maps, one.procedural, one.val_procedural, one.env.n_pedestrians, one.env.v_min) == ((), 0, 0, 0, -0.2)
     for bad in (["--pedestrians", "5:2"], ["--procedural", "-1"], ["--scatter", "-1"], ["--curriculum"]):

@@ -7,10 +7,12 @@ import shlex
 import numpy as np
 import pytest
 
-from autorl_nav.cli import build_parser
+from autorl_nav.cli import _pool, build_parser
 from autorl_nav.deploy.controller import Controller
 from autorl_nav.policies.registry import REGISTRY, saved_file
 from autorl_nav.policies.saved import load_policy
+from autorl_nav.search.presets import scene_arguments
+from autorl_nav.train.config import POOL_DEFAULTS, make_train_config
 
 
 @pytest.mark.parametrize("name", ["p2p", "pf"])
@@ -23,7 +25,10 @@ def test_a_pretrained_policy_names_how_it_was_trained(name):
     args = build_parser().parse_args(command[1:])  # the command is one the CLI takes
     assert args.no_reverse and (len(args.map) > 1 or args.scatter > 0 or args.procedural > 0)  # a pool
     trained = actor.meta["training_config"]["train"]
-    assert trained["env"]["task"] == name and trained.get("scatter", 0) == args.scatter
+    again = make_train_config(args.task, **scene_arguments(_pool(args)))  # what the command trains over
+    for key in ("map", "scatter", "procedural", "val_procedural"):
+        assert trained.get(key, POOL_DEFAULTS.get(key)) == getattr(again, key), key
+    assert trained["env"]["task"] == name and trained["env"]["v_min"] == again.env.v_min == 0.0
     assert json.dumps(actor.meta)  # plain JSON
 
 
