@@ -1,5 +1,6 @@
 """Random floor plans for training pools: procedural offices (sim/procedural.py) with drawn dimensions, open halls
-with pillars, clutter and the artifacts of SLAM maps (ragged walls, speckle, unknown patches), NumPy only.
+with pillars, clutter and the artifacts of SLAM maps (ragged walls, speckle, unknown patches); and scattered copies
+of a real map (small obstacles in its open space). NumPy only.
 
 Every parameter is drawn from the seed: the long side log-uniform in size_m, corridors 1.2-3 m, doors 0.8-1.2 m,
 rooms from 2.5 m, up to 2-8 pieces of furniture per room, 0-3 corners cut off the outline. What it adds never disconnects a corridor from the rest; a room
