@@ -77,15 +77,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _pool(args: argparse.Namespace) -> dict:
     """Where a run trains: TrainConfig's buildings from --map (one or more), --scatter, --procedural, --val-maps and
     --val-procedural (default: VALIDATION_FLOORPLANS floor plans when the pool holds several buildings, else held-out
-    episodes of the one and its scattered copies), --curriculum, and the env's --pedestrians (lo, hi) or None and --no-reverse
-    (search.presets.scene_arguments)."""
+    episodes of the one and its scattered copies), --curriculum, and the env's --pedestrians (lo, hi) or None and
+    --no-reverse (search.presets.scene_arguments)."""
     several = len(args.map) > 1 or args.procedural > 0  # scattered copies of one map are that building still
     val_procedural = args.val_procedural
     if val_procedural is None:
         val_procedural = VALIDATION_FLOORPLANS if several and not args.val_maps else 0
-    return dict(map=args.map[0], maps=tuple(args.map[1:]), scatter=args.scatter, procedural=args.procedural, val_maps=tuple(args.val_maps),
-                val_procedural=val_procedural, curriculum=args.curriculum, pedestrians=args.pedestrians,
-                no_reverse=args.no_reverse)
+    return dict(map=args.map[0], maps=tuple(args.map[1:]), scatter=args.scatter, procedural=args.procedural,
+                val_maps=tuple(args.val_maps), val_procedural=val_procedural, curriculum=args.curriculum,
+                pedestrians=args.pedestrians, no_reverse=args.no_reverse)
 
 
 def _check_buildings(map_: str, pool: dict) -> None:
@@ -100,8 +100,8 @@ def _check_buildings(map_: str, pool: dict) -> None:
 
 
 def _add_pool_args(parser: argparse.ArgumentParser) -> None:
-    """Where train and search run: --map, --scatter, --procedural, --val-maps, --val-procedural, --curriculum, --pedestrians
-    and --no-reverse (_pool)."""
+    """Where train and search run: --map, --scatter, --procedural, --val-maps, --val-procedural, --curriculum,
+    --pedestrians and --no-reverse (_pool)."""
     parser.add_argument("--map", "--maps", dest="map", nargs="+", default=[TRAINING_MAP], metavar="MAP",
                         help="training buildings: bundled map names or ROS map YAML paths; each episode draws one")
     parser.add_argument("--scatter", type=_count, default=0, metavar="N",

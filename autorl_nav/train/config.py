@@ -97,7 +97,7 @@ class TrainConfig:
             "val_procedural": isinstance(self.val_procedural, int) and 0 <= self.val_procedural < 255,
             "maps": isinstance(self.maps, tuple) and all(isinstance(m, str) and m for m in self.maps),
             "val_maps": isinstance(self.val_maps, tuple) and all(isinstance(m, str) and m for m in self.val_maps),
-            "curriculum": not self.curriculum or len(self.maps) + self.scatter + self.procedural > 0,  # a pool to draw from
+            "curriculum": not self.curriculum or len(self.maps) + self.scatter + self.procedural > 0,  # a pool
             "curriculum_episodes": self.curriculum_episodes >= 1,
             "rollout_steps": self.rollout_steps >= 1,
             "epochs": self.epochs >= 1,
