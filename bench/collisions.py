@@ -131,11 +131,14 @@ def figure(panels: list[tuple[str, Pieces, np.ndarray, int]], path: Path) -> Non
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policies", nargs="+", required=True, help="P2P registry names or saved policy files")
+    ap.add_argument("--policies", nargs="+", default=["p2p"], help="P2P registry names or saved policy files")
     ap.add_argument("--buildings", nargs="+", default=list(BUILDINGS))
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--tag", default="", help="suffix of the figure's name")
+    ap.add_argument("--smoke", action="store_true", help="4 episodes in radish_intel, nothing written to bench/out")
     args = ap.parse_args()
+    if args.smoke:
+        args.buildings, args.episodes = ["radish_intel"], 4
     entrants = [resolve(p) for p in args.policies]
     if bad := [e.spec for e in entrants if e.cfg.task != "p2p"]:
         raise SystemExit(f"not P2P policies: {bad}")
@@ -155,6 +158,8 @@ def main() -> int:
                 poses = np.asarray(traj.poses)
                 panels += [(b, pieces, poses[h["episode"]], int(np.asarray(traj.length)[h["episode"]]) - 1)
                            for h in hits[:6]]
+    if args.smoke:
+        return 0
     with (OUT / "collisions.jsonl").open("a") as f:
         f.writelines(json.dumps(line) + "\n" for line in lines)
     figure(panels, OUT / f"collisions{args.tag}.png")
