@@ -28,6 +28,7 @@ from scipy import ndimage
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from autorl_nav.eval.cells import DEFAULT_BUCKET, Cell  # noqa: E402
+from autorl_nav.eval.episodes import REVERSAL_SPEED  # noqa: E402
 from autorl_nav.eval.evaluate import Evaluation, resolve  # noqa: E402
 from autorl_nav.sim.beams import beam_angles  # noqa: E402
 from autorl_nav.sim.maps import OccupancyMap, load_map  # noqa: E402
@@ -85,8 +86,9 @@ def classify(pieces: Pieces, traj, cfg) -> list[dict]:
         bearing = (math.atan2(centre[1] - pose[1], centre[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
         seen = sum(label in pieces.first_hits(poses[i, s], cfg.n_beams, cfg.fov, cfg.max_range)
                    for s in range(max(0, t - LOOKBACK + 1), t + 1))
-        out.append({"episode": int(i), "piece": "speck" if area < SPECK_M2 else "small" if area < SMALL_M2 else "wall",
-                    "reversing": bool(actions[i, t, 0] < -0.05), "behind": abs(bearing) > cfg.fov / 2,
+        out.append({"episode": int(i), "step": t,
+                    "piece": "speck" if area < SPECK_M2 else "small" if area < SMALL_M2 else "wall",
+                    "reversing": bool(actions[i, t, 0] < -REVERSAL_SPEED), "behind": abs(bearing) > cfg.fov / 2,
                     "seen_steps": int(seen), "v": float(actions[i, t, 0]), "pose": pose.tolist()})
     return out
 
@@ -156,8 +158,7 @@ def main() -> int:
             print(json.dumps(lines[-1]))
             if k == 0:
                 poses = np.asarray(traj.poses)
-                panels += [(b, pieces, poses[h["episode"]], int(np.asarray(traj.length)[h["episode"]]) - 1)
-                           for h in hits[:6]]
+                panels += [(b, pieces, poses[h["episode"]], h["step"]) for h in hits[:6]]
     if args.smoke:
         return 0
     with (OUT / "collisions.jsonl").open("a") as f:

@@ -21,26 +21,26 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from autorl_nav.plots import plot_learning_curves  # noqa: E402
-from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, load_policy, save_policy  # noqa: E402
+from autorl_nav.policies.saved import BUNDLED, BUNDLED_FILES, NumpyActor, load_policy, save_policy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def best_agent(run: Path) -> Path:
-    """The run's policies/agent_<i>_best stem with the highest validation objective (ties: the lowest i)."""
-    stems = sorted(run.glob("policies/agent_*_best.json"), key=lambda p: int(p.stem.split("_")[1]))
+def best_agent(run: Path) -> tuple[Path, NumpyActor]:
+    """(stem, actor) of the run's policies/agent_<i>_best with the highest validation objective (ties: the lowest i)."""
+    stems = sorted((p.with_suffix("") for p in run.glob("policies/agent_*_best.json")),
+                   key=lambda p: int(p.name.split("_")[1]))
     if not stems:
         raise SystemExit(f"{run}: no policies/agent_<i>_best.json (is it a finished training run?)")
-    scored = [(load_policy(p.with_suffix("")).meta.get("objective", float("-inf")), -i, p.with_suffix(""))
-              for i, p in enumerate(stems)]
-    return max(scored)[2]
+    actors = [load_policy(p) for p in stems]
+    best = max(range(len(stems)), key=lambda i: (actors[i].meta.get("objective", float("-inf")), -i))
+    return stems[best], actors[best]
 
 
 def ship(run: Path, name: str, command: str, bundled: Path, figures: Path, record: Path) -> dict:
     """Ship run's best agent as bundled/<name's file>, its validation curve into figures/, its eval.csv and
     config.json into record/; the JSON line printed."""
-    stem = best_agent(run)
-    actor = load_policy(stem)
+    stem, actor = best_agent(run)
     task = actor.config.get("task")
     if task != name:
         raise SystemExit(f"{stem}: a {task} policy, not {name}")
